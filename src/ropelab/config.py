@@ -1,0 +1,271 @@
+"""Typed configuration: one dataclass per concern, loaded from YAML/JSON and CLI overrides.
+
+Field comments are the documentation: units in the name or the comment, paper-derived values
+cite their source (CFM = wilson1yan/contrastive-forward-model and its rope_dr.{xml,py}).
+A profile in configs/ is a YAML file with one section per dataclass; `load_profile` reads it,
+`apply_overrides` applies `section.field=value` strings, `to_dict` / `from_dict` round-trip.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar, get_type_hints
+
+import yaml
+
+from ropelab.utils.errors import UserError
+
+
+@dataclass
+class SimConfig:
+    """The rope world (CFM's rope_dr.xml / rope_dr.py, re-derived, not copied)."""
+
+    n_links: int = 25  # capsule links B0..B24
+    link_radius_m: float = 0.008  # capsule radius (CFM size 0.008)
+    link_half_length_m: float = 0.01  # capsule half-length (CFM size 0.01)
+    link_spacing_m: float = 0.02  # distance between link centres
+    link_mass_kg: float = 0.00563  # CFM's link mass
+    joint_damping: float = 0.005  # CFM joint damping
+    joint_stiffness: float = 0.0  # bending stiffness of inter-link joints (CFM: none)
+    friction: tuple[float, float, float] = (1.0, 0.005, 0.001)  # slide, torsion, roll (CFM)
+    timestep_s: float = 0.002  # MuJoCo default, as CFM's dm_control scene
+    table_half_m: float = 0.3  # table is 0.6 x 0.6 m, walls at +-0.3 m (CFM)
+    camera_height_m: float = 0.73  # fixed top-down camera (CFM)
+    camera_fovy_deg: float = 45.0  # MuJoCo default fovy (CFM)
+    image_size: int = 64  # observation is image_size x image_size RGB
+    drag_scale_m: float = 0.075  # displacement (dx, dy) in [-1,1] times this (CFM)
+    drag_tolerance_m: float = 0.025  # drag stops within this distance of the target (CFM)
+    drag_max_steps: int = 40  # ... or after this many physics steps (CFM)
+    drag_gain_n_per_m: float = 30.0  # xfrc = gain * (target - pos) on the picked link (CFM)
+    settle_steps: int = 20  # physics steps with no force after a drag, so the image is at rest
+    reset_force_n: float = 0.8  # reset: planar forces U(-f, f) on a few links (CFM)
+    reset_force_links: tuple[int, ...] = (3, 8, 10, 20)  # links pushed at reset (CFM)
+    reset_force_steps: int = 130  # steps with the reset forces on (CFM)
+    reset_settle_steps: int = 50  # steps with no force after the reset forces (CFM)
+    rope_rgb_threshold: int = 150  # rope mask: all channels > this (CFM), undistorted colours
+
+
+@dataclass
+class RandomizationConfig:
+    """Domain randomization, drawn once per trajectory from the trajectory's seed.
+
+    Ranges follow CFM's rope_dr.py where it has them; colours, texture and camera jitter are ours.
+    """
+
+    enabled: bool = False  # off by default; `--dr` turns it on
+    light_dir_jitter: float = 0.1  # +- on each light direction component (CFM)
+    light_pos_jitter_m: float = 0.1  # +- on light position (CFM)
+    light_diffuse_jitter: float = 0.3  # +- on diffuse intensity
+    ambient_jitter: float = 0.5  # +- on ambient intensity around the default (CFM 0.5)
+    specular_jitter: float = 0.1  # +- (CFM)
+    rope_rgb_jitter: float = 0.1  # +- per channel on the rope colour, kept bright (see mask)
+    table_rgb_jitter: float = 0.15  # +- per channel on the table colour
+    table_texture: bool = True  # a random checker/noise texture on the table
+    camera_pos_jitter_m: float = 0.01  # +- on camera x, y, z
+    friction_jitter: tuple[float, float, float] = (0.5, 0.002, 0.0005)  # +- around friction (CFM)
+    damping_extra_max: float = 1e-4  # damping += U(0, this) (CFM)
+    mass_jitter_kg: float = 0.0005  # +- per link (CFM)
+    inertia_jitter: float = 0.5e-7  # +- per link diagonal (CFM)
+
+
+@dataclass
+class DataConfig:
+    """A collected data set: N trajectories of T random pick-and-drag actions."""
+
+    out: str = "data/rope"  # data set directory
+    trajectories: int = 20000  # training trajectories (paper: 20,000 x 10 = 200k transitions)
+    length: int = 10  # actions per trajectory (paper: 10)
+    test_trajectories: int = 0  # held-out trajectories; 0 means 10% of `trajectories`, >= 1
+    shard_trajectories: int = 50  # trajectories per shard file (fixed: shards are seed-pure)
+    workers: int = 0  # worker processes; 0 means all cores
+    seed: int = 0  # base seed; shard i of split s uses child_seed(seed, s, i)
+    dr: bool = False  # domain randomization (see RandomizationConfig)
+
+
+@dataclass
+class ModelConfig:
+    """Which method and its architecture; methods read the fields that concern them."""
+
+    method: str = "ours"  # registry name: ours, cfm, visual_forward, autoencoder, planet
+    encoder: str = ""  # encoder override ("" = the method's own: resnet for ours, cfm for cfm)
+    z_dim: int = 8  # latent size (CFM rope: 8)
+    dynamics: str = "reparam_w_tanh"  # linear | mlp | reparam_w_tanh (CFM's best for rope)
+    hidden: int = 64  # hidden width of MLP dynamics
+    negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
+    encode_once: bool = False  # encode each distinct frame once (needs sequence batches)
+    sequence_length: int = 10  # window length T for sequence methods (PlaNet)
+    free_nats: float = 3.0  # PlaNet KL free nats
+    kl_scale: float = 1.0  # PlaNet KL weight
+    latent_loss_scale: float = 1.0  # autoencoder: weight of the latent prediction loss
+
+
+@dataclass
+class TrainConfig:
+    """The one trainer (Adam; paper values)."""
+
+    epochs: int = 30  # paper: 30
+    batch_size: int = 128  # paper: 128 (127 negatives)
+    lr: float = 1e-3  # paper: 1e-3
+    weight_decay: float = 1e-6  # paper: 1e-6
+    grad_clip: float = 20.0  # gradient-norm clip (CFM)
+    warmup_steps: int = 200  # linear lr warm-up from 0 (stabilises the contrastive start)
+    seed: int = 0  # model init, batch order
+    device: str = "auto"  # auto | cpu | cuda
+    precision: str = "auto"  # auto | fp32 | bf16 (autocast)
+    channels_last: bool = True  # NHWC memory format for conv speed on CPU
+    compile: bool = False  # torch.compile the model
+    max_steps_per_epoch: int = 0  # 0 = full epoch; >0 caps steps (profiles that must be quick)
+    num_workers: int = 0  # DataLoader worker processes
+    figure_every: int = 1  # write the method's figure every this many epochs
+
+
+@dataclass
+class PlanConfig:
+    """Model-predictive control over a WorldModel."""
+
+    candidates: int = 100  # K candidate actions per step (CFM: 100)
+    horizon: int = 1  # 1 = the paper's one-step MPC; >1 = multi-step
+    optimizer: str = "random"  # for horizon > 1: random (shooting) | cem
+    cem_iterations: int = 3  # CEM refinement rounds
+    cem_elites: int = 10  # CEM elite count
+    actions: int = 20  # actions per episode (paper: 20)
+
+
+@dataclass
+class EvalConfig:
+    """The paired evaluation: the same saved episode list for every method and controller."""
+
+    goals: tuple[str, ...] = ("90", "0", "135", "45", "random")  # paper's column order
+    episodes: int = 20  # episodes per goal (CFM: 1,000)
+    seed: int = 0  # seeds the episode list
+    workers: int = 0  # episode worker processes; 0 means all cores
+    oracle_candidates: int = 100  # K for the (expensive) oracle controller
+    dr: bool = False  # draw the evaluation episodes under domain randomization
+
+
+@dataclass
+class Config:
+    """Everything a stage needs; profiles fill it, the CLI overrides it."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    plan: PlanConfig = field(default_factory=PlanConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+
+T = TypeVar("T")
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """A plain-JSON dict of a (nested) config dataclass; tuples become lists."""
+    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+
+
+def _coerce(tp: Any, value: Any, where: str) -> Any:
+    origin = getattr(tp, "__origin__", None)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise UserError(f"config {where}: expected a mapping, got {value!r}")
+        return from_dict(tp, value, where)
+    if origin is tuple:
+        if isinstance(value, str):
+            value = [v for v in value.split(",") if v]
+        args = tp.__args__
+        inner = args[0]
+        return tuple(_coerce(inner, v, where) for v in value)
+    if tp is bool:
+        if isinstance(value, str):
+            if value.lower() in ("1", "true", "yes", "on"):
+                return True
+            if value.lower() in ("0", "false", "no", "off"):
+                return False
+            raise UserError(f"config {where}: expected true/false, got {value!r}")
+        return bool(value)
+    try:
+        if tp is int:
+            if isinstance(value, float) and not value.is_integer():
+                raise ValueError
+            return int(value)
+        if tp is float:
+            return float(value)
+        if tp is str:
+            return str(value)
+    except (TypeError, ValueError):
+        raise UserError(f"config {where}: expected {tp.__name__}, got {value!r}") from None
+    return value
+
+
+def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
+    """Build `cls` from a dict, type-checking fields; unknown keys are an error."""
+    hints = get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise UserError(f"config {where or cls.__name__}: unknown field(s) {sorted(unknown)}")
+    kwargs = {k: _coerce(hints[k], v, f"{where}.{k}".lstrip(".")) for k, v in data.items()}
+    return cls(**kwargs)
+
+
+def load_config(path: str | Path) -> Config:
+    """Load a Config from YAML or JSON (sections may be partial; the rest stays default)."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"config file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise UserError(f"config file {path} is not valid YAML: {e}") from None
+    if not isinstance(data, dict):
+        raise UserError(f"config file {path}: expected a mapping of sections")
+    data.pop("profile", None)
+    return from_dict(Config, data)
+
+
+PROFILE_DIR = Path(__file__).resolve().parents[2] / "configs"
+
+
+def load_profile(name_or_path: str) -> Config:
+    """Load a profile by name (configs/<name>.yaml) or by path."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = PROFILE_DIR / f"{name_or_path}.yaml"
+        if not path.is_file():
+            known = sorted(p.stem for p in PROFILE_DIR.glob("*.yaml") if not p.stem.startswith("table"))
+            raise UserError(f"unknown profile {name_or_path!r}; known: {', '.join(known)}")
+    return load_config(path)
+
+
+def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
+    """Apply `section.field=value` strings (e.g. `train.epochs=3`) to a copy of `cfg`."""
+    data = to_dict(cfg)
+    for item in overrides:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise UserError(f"override {item!r}: expected section.field=value")
+        key, value = item.split("=", 1)
+        section, name = key.split(".", 1)
+        if section not in data or name not in data[section]:
+            raise UserError(f"override {item!r}: no config field {key}")
+        data[section][name] = yaml.safe_load(value) if value else value
+    return from_dict(Config, data)
+
+
+def save_config(cfg: Any, path: str | Path) -> None:
+    """Write a config dataclass as YAML, atomically."""
+    from ropelab.utils.io import atomic_write
+
+    with atomic_write(path, "w") as f:
+        yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
+
+
+def config_hash(*parts: Any) -> str:
+    """A short stable hash of config dataclasses/dicts: keys stages and resume checks."""
+    blob = json.dumps([to_dict(p) if dataclasses.is_dataclass(p) else p for p in parts],
+                      sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:12]

@@ -1,0 +1,1 @@
+"""Learned world models: encoders, latent dynamics, losses and the method registry."""

@@ -1,0 +1,73 @@
+"""The one interface every method implements, and the image conversion they share.
+
+The trainer calls only `loss` (and picks the data set view from `data_kind`); the planner calls
+only `encode`, `predict`, `distance`. Optional hooks have no-op defaults here, so neither the
+trainer nor the planner ever asks `hasattr`.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from ropelab.config import ModelConfig
+
+
+def obs_to_float(obs_uint8: Tensor, channels_last: bool = True) -> Tensor:
+    """(B, H, W, 3) uint8 -> (B, 3, H, W) float in [0, 1] (channels_last memory if asked).
+
+    Conversion happens per batch inside the model so that data sets stay uint8 on disk and in RAM.
+    """
+    x = obs_uint8.permute(0, 3, 1, 2).float().div_(255.0)
+    if channels_last:
+        x = x.contiguous(memory_format=torch.channels_last)
+    return x
+
+
+class WorldModel(nn.Module):
+    """A learned model of the rope world that the MPC planner can use.
+
+    Batches are dicts of tensors. "transition" batches: obs (B, 64, 64, 3) uint8, action (B, 4)
+    float32, next_obs (B, 64, 64, 3) uint8. "sequence" batches: obs (B, T+1, 64, 64, 3) uint8,
+    action (B, T, 4) float32.
+    """
+
+    data_kind: ClassVar[str] = "transition"
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+
+    def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
+        """Scalar training loss and named float metrics (e.g. accuracy) for logging."""
+        raise NotImplementedError
+
+    def encode(self, obs_uint8: Tensor) -> Tensor:
+        """(B, 64, 64, 3) uint8 images -> latent (B, ...)."""
+        raise NotImplementedError
+
+    def predict(self, latent: Tensor, action: Tensor) -> Tensor:
+        """One step of the latent dynamics, batched: (B, ...) and (B, 4) -> (B, ...)."""
+        raise NotImplementedError
+
+    def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
+        """(B,) planning cost between latents and a goal latent (1 or B rows); smaller is closer."""
+        raise NotImplementedError
+
+    # ---- optional hooks (no-op defaults) -------------------------------------------------
+    def sequence_length(self) -> int:
+        """Window length T for "sequence" data; transition methods ignore it."""
+        return self.cfg.sequence_length
+
+    def figure(self, batch: dict[str, Tensor]) -> np.ndarray | None:
+        """A uint8 (H, W, 3) image grid of what the model learned, written every epoch.
+
+        None means the method has nothing to show (the trainer then writes no figure).
+        """
+        return None
+
+    def on_step(self, step: int) -> None:
+        """Called by the trainer after every optimizer step (e.g. for schedules inside a model)."""

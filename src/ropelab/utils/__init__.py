@@ -1,0 +1,1 @@
+"""Small shared helpers: atomic I/O, seeding, device choice, logging and user errors."""
