@@ -51,12 +51,14 @@ class SimConfig:
 
 @dataclass
 class RandomizationConfig:
-    """Domain randomization, drawn once per trajectory from the trajectory's seed.
+    """Domain randomization ranges, drawn once per trajectory from the trajectory's seed.
+
+    Whether DR is on is decided where it is used (`DataConfig.dr`, `EvalConfig.dr`); worlds
+    take `randomization=None` for no DR.
 
     Ranges follow CFM's rope_dr.py where it has them; colours, texture and camera jitter are ours.
     """
 
-    enabled: bool = False  # off by default; `--dr` turns it on
     light_dir_jitter: float = 0.1  # +- on each light direction component (CFM)
     light_pos_jitter_m: float = 0.1  # +- on light position (CFM)
     light_diffuse_jitter: float = 0.3  # +- on diffuse intensity

@@ -1,0 +1,81 @@
+"""Shared benchmark plumbing: timing, the machine description, and docs/benchmarks.md sections.
+
+Each bench script owns one section of docs/benchmarks.md, delimited by HTML comments, and
+replaces only that section, so scripts can be rerun independently.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import re
+import shlex
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+HEADER = (
+    "# Benchmarks\n\n"
+    "Every number here was written by a script in `bench/`; each section names the machine and\n"
+    "the exact command. Speed-ups are ratios against a baseline measured in the same run.\n"
+)
+
+
+def machine() -> str:
+    """One line describing this machine: CPU model, core count, OS, Python, torch."""
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        import torch
+
+        tv = f", torch {torch.__version__}"
+    except ImportError:
+        tv = ""
+    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, " \
+           f"Python {platform.python_version()}{tv}"
+
+
+def command() -> str:
+    """The command line that ran this benchmark."""
+    return "python " + " ".join(shlex.quote(a) for a in sys.argv)
+
+
+def timeit(fn: Callable[[], object], repeat: int = 5, warmup: int = 1) -> float:
+    """Median wall seconds of `fn()` over `repeat` runs after `warmup` runs."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    times.sort()
+    return times[len(times) // 2]
+
+
+def write_section(name: str, markdown: str) -> None:
+    """Replace (or append) section `name` of docs/benchmarks.md with `markdown`.
+
+    The section gets the machine, the command and the date prepended automatically.
+    """
+    from ropelab.utils.io import atomic_write
+
+    stamp = time.strftime("%Y-%m-%d")
+    body = (f"<!-- begin {name} -->\n{markdown.rstrip()}\n\n"
+            f"Machine: {machine()}. Command: `{command()}`. Date: {stamp}.\n<!-- end {name} -->")
+    text = DOC.read_text() if DOC.exists() else HEADER
+    pattern = re.compile(rf"<!-- begin {re.escape(name)} -->.*?<!-- end {re.escape(name)} -->",
+                         re.S)
+    text = pattern.sub(lambda _: body, text) if pattern.search(text) else text.rstrip() + \
+        "\n\n" + body + "\n"
+    with atomic_write(DOC, "w") as f:
+        f.write(text)

@@ -1,0 +1,272 @@
+"""ropelab's command line: parse and dispatch only; every verb calls one `stages.run_*`.
+
+Configuration precedence, lowest to highest: dataclass defaults < `--config FILE` (a profile or
+a run's config.yaml) < `--set section.field=value` < the verb's explicit flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from ropelab.utils.errors import UserError
+
+VERBS = "collect, verify, show, doctor, train, eval, plan, reproduce, report"
+
+
+def _common_config(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE", help="YAML/JSON config or profile name (configs/)")
+    p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
+                   dest="overrides", help="override any config field, e.g. --set sim.settle_steps=10")
+
+
+def _positive(kind: type = int) -> Callable[[str], int | float]:
+    def parse(text: str) -> int | float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if value <= 0:
+            raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+        return value
+
+    return parse
+
+
+def _non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser (one sub-parser per verb, each with --help)."""
+    parser = argparse.ArgumentParser(
+        prog="ropelab",
+        description="Learn to manipulate a rope from pixels: collect data in a MuJoCo rope world, "
+        "train contrastive latent dynamics and baselines, plan with MPC, evaluate on paired "
+        "episodes and reproduce the paper's tables.",
+    )
+    sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True,
+                                help=f"one of: {VERBS}")
+
+    p = sub.add_parser("collect", help="collect a data set of random pick-and-drag trajectories",
+                       description="Collect N training trajectories of T random pick-and-drag "
+                       "actions (plus a held-out test split) from randomized initial rope shapes, "
+                       "in parallel worker processes, as .npy shards. Same seed, same bytes, "
+                       "whatever the worker count.")
+    p.add_argument("--out", required=True, type=Path, help="data set directory to create")
+    p.add_argument("--trajectories", type=_positive(), help="training trajectories (paper 20000)")
+    p.add_argument("--length", type=_positive(), help="actions per trajectory (paper 10)")
+    p.add_argument("--test-trajectories", type=_non_negative,
+                   help="held-out trajectories (0 = 10%% of --trajectories)")
+    p.add_argument("--shard-trajectories", type=_positive(), help="trajectories per shard")
+    p.add_argument("--workers", type=_non_negative, help="worker processes (0 = all cores)")
+    p.add_argument("--seed", type=int, help="base seed")
+    p.add_argument("--dr", action="store_true", default=None, help="domain randomization")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted collection")
+    _common_config(p)
+
+    p = sub.add_parser("verify", help="check every shard of a data set",
+                       description="Check every shard (shapes, dtypes, checksums, config match); "
+                       "names what is wrong and exits 2 if anything is.")
+    p.add_argument("data", type=Path, help="data set directory")
+
+    p = sub.add_parser("show", help="write a contact sheet of data samples and goal images",
+                       description="Write a PNG contact sheet of random data samples (cf. the "
+                       "paper's Figure 4) and the four goal images (cf. Figure 2).")
+    p.add_argument("data", type=Path, help="data set directory")
+    p.add_argument("--out", required=True, type=Path, help="PNG file to write")
+    p.add_argument("--samples", type=_positive(), default=32, help="number of sample frames")
+    p.add_argument("--seed", type=int, default=0, help="which samples")
+
+    sub.add_parser("doctor", help="report rendering backend, versions and a test render",
+                   description="Report the MuJoCo GL backend, package versions, torch devices and "
+                   "whether a 64x64 test render works (and how fast).")
+
+    p = sub.add_parser("train", help="train a method on a data set",
+                       description="Train a registered method (ours, cfm, visual_forward, "
+                       "autoencoder, planet) with the one trainer. Writes a run directory: "
+                       "config.yaml, checkpoints (state dicts), metrics.csv, TensorBoard events, "
+                       "figures. Runs unchanged under torchrun (DDP).")
+    p.add_argument("--method", help="method name (default: the config's, 'ours')")
+    p.add_argument("--data", required=True, type=Path, help="data set directory")
+    p.add_argument("--out", required=True, type=Path, help="run directory to create")
+    p.add_argument("--epochs", type=_positive(), help="epochs (paper 30)")
+    p.add_argument("--batch-size", type=_positive(), help="batch size (paper 128)")
+    p.add_argument("--lr", type=_positive(float), help="learning rate (paper 1e-3)")
+    p.add_argument("--seed", type=int, help="training seed")
+    p.add_argument("--device", choices=["auto", "cpu", "cuda"], help="device (auto: CUDA if any)")
+    p.add_argument("--precision", choices=["auto", "fp32", "bf16"], help="autocast precision")
+    p.add_argument("--compile", action="store_true", default=None, help="torch.compile the model")
+    p.add_argument("--max-steps-per-epoch", type=_non_negative, help="cap steps per epoch (0=all)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
+    _common_config(p)
+
+    p = sub.add_parser("eval", help="evaluate a trained run or a controller on paired episodes",
+                       description="Run a trained model (MPC) or a reference controller (random, "
+                       "noop, oracle) on the saved, paired episode list of a data set's test "
+                       "split; writes results JSON/CSV, a Markdown table and figures.")
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--run", type=Path, help="run directory of a trained method")
+    who.add_argument("--controller", choices=["random", "noop", "oracle"],
+                     help="a reference controller instead of a model")
+    p.add_argument("--data", required=True, type=Path, help="data set (its test split)")
+    p.add_argument("--out", required=True, type=Path, help="results directory")
+    p.add_argument("--goals", help="comma list of 90,0,135,45,random")
+    p.add_argument("--episodes", type=_positive(), help="episodes per goal")
+    p.add_argument("--seed", type=int, help="episode-list seed")
+    p.add_argument("--workers", type=_non_negative, help="episode worker processes (0 = all)")
+    p.add_argument("--candidates", type=_positive(), help="MPC candidates K (CFM 100)")
+    p.add_argument("--oracle-candidates", type=_positive(), help="K for the oracle")
+    p.add_argument("--actions", type=_positive(), help="actions per episode (paper 20)")
+    p.add_argument("--dr", action="store_true", default=None, help="episodes under DR")
+    p.add_argument("--episodes-file", type=Path, help="reuse this episodes.json (paired runs)")
+    _common_config(p)
+
+    p = sub.add_parser("plan", help="plan one episode toward a goal and draw it",
+                       description="Plan with a trained run toward a named goal or a goal image; "
+                       "writes a PNG strip and a GIF with the action drawn on each frame, and the "
+                       "per-step geom error when the goal state is known.")
+    p.add_argument("--run", required=True, type=Path, help="run directory")
+    p.add_argument("--goal", required=True, help="0, 45, 90, 135 or a 64x64 RGB PNG")
+    p.add_argument("--start", default="0",
+                   help="SEED (random initial shape) or DATASET:INDEX (a test trajectory's start)")
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--actions", type=_positive(), help="actions (paper 20)")
+    p.add_argument("--candidates", type=_positive(), help="candidates K (CFM 100)")
+    p.add_argument("--horizon", type=_positive(), help="planning horizon (1 = the paper's)")
+    p.add_argument("--optimizer", choices=["random", "cem"], help="for horizon > 1")
+    _common_config(p)
+
+    p = sub.add_parser("reproduce", help="run the whole study and write the report",
+                       description="Collect (no DR and DR), train every method, evaluate all of "
+                       "them and the controllers on identical episodes, and write report.md and "
+                       "report.html with Tables 1-3 and Figure 5. Resumable: finished stages "
+                       "(keyed by a hash of their config) are skipped.")
+    p.add_argument("--profile", default="quick",
+                   help="smoke | demo | quick | paper, or a YAML file (default quick)")
+    p.add_argument("--out", required=True, type=Path, help="study directory")
+    p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
+                   dest="overrides", help="override a profile field")
+
+    p = sub.add_parser("report", help="regenerate tables and figures from saved results",
+                       description="Regenerate report.md / report.html, tables and figures of a "
+                       "study directory from its saved evaluation files alone.")
+    p.add_argument("study", type=Path, help="study directory written by reproduce")
+    return parser
+
+
+# flag name -> config field it sets, per verb (None-valued flags leave the config alone)
+FLAG_FIELDS: dict[str, dict[str, str]] = {
+    "collect": {"trajectories": "data.trajectories", "length": "data.length",
+                "test_trajectories": "data.test_trajectories",
+                "shard_trajectories": "data.shard_trajectories", "workers": "data.workers",
+                "seed": "data.seed", "dr": "data.dr"},
+    "train": {"method": "model.method", "epochs": "train.epochs",
+              "batch_size": "train.batch_size", "lr": "train.lr", "seed": "train.seed",
+              "device": "train.device", "precision": "train.precision",
+              "compile": "train.compile", "max_steps_per_epoch": "train.max_steps_per_epoch"},
+    "eval": {"goals": "eval.goals", "episodes": "eval.episodes", "seed": "eval.seed",
+             "workers": "eval.workers", "candidates": "plan.candidates",
+             "oracle_candidates": "eval.oracle_candidates", "actions": "plan.actions",
+             "dr": "eval.dr"},
+    "plan": {"actions": "plan.actions", "candidates": "plan.candidates",
+             "horizon": "plan.horizon", "optimizer": "plan.optimizer"},
+}
+
+
+def config_from_args(args: argparse.Namespace):
+    """Defaults < --config < --set < explicit flags, as a resolved `Config`."""
+    from ropelab.config import Config, apply_overrides, load_profile
+
+    cfg = load_profile(args.config) if getattr(args, "config", None) else Config()
+    flags = [f"{field}={value}" for name, field in FLAG_FIELDS.get(args.verb, {}).items()
+             if (value := getattr(args, name, None)) is not None]
+    return apply_overrides(cfg, list(getattr(args, "overrides", [])) + flags)
+
+
+def _collect(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    print(stages.run_collect(config_from_args(args), args.out, resume=args.resume))
+
+
+def _verify(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    stages.run_verify(args.data)
+
+
+def _show(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    print(stages.run_show(args.data, args.out, samples=args.samples, seed=args.seed))
+
+
+def _doctor(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    stages.run_doctor()
+
+
+def _train(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    print(stages.run_train(config_from_args(args), args.data, args.out, resume=args.resume))
+
+
+def _eval(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    print(stages.run_eval(config_from_args(args), args.data, args.out, run=args.run,
+                          controller=args.controller, episodes_file=args.episodes_file))
+
+
+def _plan(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    print(stages.run_plan(config_from_args(args), args.run, args.goal, args.start, args.out))
+
+
+def _reproduce(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    print(stages.run_reproduce(args.profile, args.out, overrides=args.overrides))
+
+
+def _report(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    print(stages.run_report(args.study))
+
+
+DISPATCH: dict[str, Callable[[argparse.Namespace], None]] = {
+    "collect": _collect, "verify": _verify, "show": _show, "doctor": _doctor, "train": _train,
+    "eval": _eval, "plan": _plan, "reproduce": _reproduce, "report": _report,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: run one verb; user errors print one line and return 2."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        DISPATCH[args.verb](args)
+    except UserError as e:
+        print(f"ropelab {args.verb}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"ropelab {args.verb}: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""The pipeline's stages: each `run_<stage>` takes a config and paths and returns its artifact.
+
+A stage reads only the previous stage's directory (DESIGN.md: nothing flows backwards).
+`run_reproduce` chains them for a whole study; see `ropelab.study`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ropelab.config import Config
+from ropelab.utils.errors import UserError
+
+
+def run_collect(cfg: Config, out: Path, resume: bool = False) -> Path:
+    """Collect a data set into `out` (see ropelab.data.collect)."""
+    from ropelab.data.collect import collect
+
+    return collect(cfg, Path(out), resume=resume)
+
+
+def run_verify(data: Path) -> None:
+    """Verify every shard; raise UserError listing the problems if any."""
+    from ropelab.data.verify import verify
+
+    problems = verify(Path(data))
+    if problems:
+        raise UserError(f"{data}: {len(problems)} problem(s): " + "; ".join(problems))
+    print(f"{data}: ok")
+
+
+def run_show(data: Path, out: Path, samples: int = 32, seed: int = 0) -> Path:
+    """Write a contact sheet of samples and goal images."""
+    from ropelab.data.show import show
+
+    return show(Path(data), Path(out), n=samples, seed=seed)
+
+
+def run_doctor() -> dict:
+    """Print the rendering backend, versions and a test render."""
+    from ropelab.sim.render import doctor
+
+    report = doctor()
+    try:
+        import torch
+
+        report["torch"] = torch.__version__
+        report["cuda_available"] = torch.cuda.is_available()
+    except ImportError:
+        report["torch"] = "not installed"
+    print(json.dumps(report, indent=2, default=str))
+    return report
+
+
+def run_train(cfg: Config, data: Path, out: Path, resume: bool = False) -> Path:
+    """Train `cfg.model.method` on `data` into the run directory `out`."""
+    from ropelab.train.loop import train
+
+    return train(cfg, Path(data), Path(out), resume=resume)
+
+
+def run_eval(cfg: Config, data: Path, out: Path, run: Path | None = None,
+             controller: str | None = None, episodes_file: Path | None = None) -> Path:
+    """Evaluate a run or a controller on the paired episodes of `data`'s test split."""
+    from ropelab.eval.evaluate import evaluate
+
+    return evaluate(cfg, Path(data), Path(out), run=run, controller=controller,
+                    episodes_file=episodes_file)
+
+
+def run_plan(cfg: Config, run: Path, goal: str, start: str, out: Path) -> Path:
+    """Plan one episode toward `goal` with a trained run; write strip, GIF and errors."""
+    from ropelab.plan.episode import plan_episode
+
+    return plan_episode(cfg, Path(run), goal, start, Path(out))
