@@ -1,0 +1,28 @@
+# The two commands of the README: `make demo` (main job) and `make test` (the test suite).
+# Both set everything up first (Debian packages for headless rendering, .venv).
+PY := .venv/bin/python
+DEMO_OUT ?= demo
+
+.PHONY: setup demo test test-slow bench quick paper clean
+
+setup:
+	@bash scripts/setup.sh
+
+demo: setup
+	$(PY) -m ropelab reproduce --profile demo --out $(DEMO_OUT)
+
+test: setup
+	$(PY) -m pytest -q
+
+test-slow: setup
+	$(PY) -m pytest -q -m "slow or not slow"
+
+quick: setup
+	$(PY) -m ropelab reproduce --profile quick --out study-quick
+
+bench: setup
+	$(PY) bench/bench_collect.py && $(PY) bench/bench_read.py && \
+	$(PY) bench/bench_train.py && $(PY) bench/bench_plan.py
+
+clean:
+	rm -rf .venv .pytest_cache

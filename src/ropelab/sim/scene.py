@@ -1,0 +1,149 @@
+"""The rope scene as a `mujoco.MjSpec`: table, walls, 25 capsule links, light, top camera.
+
+Geometry and physics follow CFM's rope_dr.xml (PAPER.md appendix), re-derived from
+`SimConfig`; every number below comes from the config or is a purely visual constant.
+MuJoCo no longer has `composite type="rope"`, so the chain is built body by body: link 0
+carries a free joint, every later link hangs off its predecessor with two hinges (about the
+link's y and z axes: bending in and out of the table plane) at the shared end point.
+
+Rendering speed (issue 2): shadows, reflections and the skybox are switched off per scene in
+`render.py`; here the model asks for no multisampling (`offsamples=0`) and coarse meshes for
+capsules and the plane (`numslices`/`numstacks`), which make a 64x64 render ~50x faster with
+an image that looks the same at that size.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import mujoco
+
+from ropelab.config import SimConfig
+
+# Visual constants (colours are CFM's rope_dr.xml; light levels are ours, chosen so the
+# rope's darkest channel renders > rope_rgb_threshold and the table's brightest one below it).
+ROPE_RGBA = (1.0, 0.871, 0.678, 1.0)  # CFM rope colour
+TABLE_RGBA = (0.18, 0.545, 0.341, 1.0)  # CFM ground colour
+WALL_RGBA = (1.0, 1.0, 1.0, 1.0)  # CFM white walls
+WALL_HEIGHT_M = 0.05  # tall enough that a dragged rope cannot hop over
+WALL_THICKNESS_M = 0.02  # walls sit outside the table: inner faces at +-table_half_m
+HEADLIGHT_AMBIENT = 0.7  # uniform light from the camera (no direction dependence)
+# Directional top light. With ambient + diffuse = 1.05 the flat table's green renders 146 < 150
+# and the rope's blue stays > 150 on pixels up to ~36 degrees round the capsule (at 64x64 every
+# rope cross-section has a pixel centre within half a pixel, 4.7 mm, of the axis).
+LIGHT_DIFFUSE = 0.35
+LIGHT_SPECULAR = 0.3  # highlight on the rope only (the table material has no specular)
+ROPE_SPECULAR = 0.3  # rope material specular
+N_TABLE_TEXTURES = 3  # DR table textures: checker, random dots, gradient (randomize.py)
+MESH_SLICES = 8  # coarse capsule/plane meshes: same look at 64x64, far fewer triangles
+MESH_STACKS = 4
+OFFSCREEN_DEFAULT_PX = 64  # offscreen buffer; render.py resizes it per requested size
+
+
+def link_rest_positions(sim: SimConfig) -> np.ndarray:
+    """(n_links, 2) x, y of the straight rope along +x, centred on the table (metres)."""
+    x = (np.arange(sim.n_links) - (sim.n_links - 1) / 2.0) * sim.link_spacing_m
+    return np.stack([x, np.zeros_like(x)], axis=1)
+
+
+def build_spec(sim: SimConfig) -> mujoco.MjSpec:
+    """The scene spec; `build_model` compiles it. Link bodies are named B0..B{n-1}."""
+    spec = mujoco.MjSpec()
+    spec.modelname = "ropelab_rope"
+    spec.option.timestep = sim.timestep_s
+    # Sparse Jacobians: +15-20% mj_step/s on the 54-DOF chain with identical results (issue 2).
+    spec.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
+
+    vis = spec.visual
+    vis.quality.offsamples = 0
+    vis.quality.numslices = MESH_SLICES
+    vis.quality.numstacks = MESH_STACKS
+    vis.quality.shadowsize = 0
+    vis.global_.offwidth = OFFSCREEN_DEFAULT_PX
+    vis.global_.offheight = OFFSCREEN_DEFAULT_PX
+    vis.headlight.ambient = [HEADLIGHT_AMBIENT] * 3
+    vis.headlight.diffuse = [0.0] * 3
+    vis.headlight.specular = [0.0] * 3
+
+    _add_materials(spec)
+    world = spec.worldbody
+    half = sim.table_half_m
+    world.add_geom(
+        name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[half, half, 0.01],
+        rgba=list(TABLE_RGBA), material="table_plain", friction=list(sim.friction),
+    )
+    for i, (sx, sy) in enumerate([(1, 0), (-1, 0), (0, 1), (0, -1)]):
+        # A wall's inner face lies on the table edge; long walls overlap at the corners.
+        long_half = half + WALL_THICKNESS_M
+        size = ([WALL_THICKNESS_M / 2, long_half, WALL_HEIGHT_M / 2] if sx else
+                [long_half, WALL_THICKNESS_M / 2, WALL_HEIGHT_M / 2])
+        off = half + WALL_THICKNESS_M / 2
+        world.add_geom(
+            name=f"wall{i}", type=mujoco.mjtGeom.mjGEOM_BOX, size=size,
+            pos=[sx * off, sy * off, WALL_HEIGHT_M / 2], rgba=list(WALL_RGBA),
+            material="wall",
+        )
+    world.add_light(
+        name="top", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0, 0, 1.0],
+        dir=[0, 0, -1], diffuse=[LIGHT_DIFFUSE] * 3, ambient=[0.0] * 3,
+        specular=[LIGHT_SPECULAR] * 3, castshadow=False,
+    )
+    # Default camera orientation looks down -z with image right = +x, image up = +y.
+    world.add_camera(name="top", pos=[0, 0, sim.camera_height_m], fovy=sim.camera_fovy_deg)
+    _add_rope(spec, sim)
+    return spec
+
+
+def _add_materials(spec: mujoco.MjSpec) -> None:
+    """Rope, wall and table materials; DR switches the table between textured variants."""
+    spec.add_material(name="rope", rgba=list(ROPE_RGBA), specular=ROPE_SPECULAR)
+    spec.add_material(name="wall", rgba=list(WALL_RGBA), specular=0.0)
+    spec.add_material(name="table_plain", rgba=list(TABLE_RGBA), specular=0.0)
+    builtins = [
+        (mujoco.mjtBuiltin.mjBUILTIN_CHECKER, mujoco.mjtMark.mjMARK_NONE, 0.0),
+        (mujoco.mjtBuiltin.mjBUILTIN_FLAT, mujoco.mjtMark.mjMARK_RANDOM, 0.3),
+        (mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, mujoco.mjtMark.mjMARK_NONE, 0.0),
+    ]
+    assert len(builtins) == N_TABLE_TEXTURES
+    for k, (builtin, mark, random) in enumerate(builtins):
+        # White-to-grey textures: the material's rgba tints them, so DR can recolour the
+        # table at run time without re-uploading textures to the GPU.
+        spec.add_texture(
+            name=f"table_tex{k}", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=builtin,
+            mark=mark, random=random, rgb1=[1.0, 1.0, 1.0], rgb2=[0.7, 0.7, 0.7],
+            markrgb=[0.6, 0.6, 0.6], width=64, height=64,
+        )
+        mat = spec.add_material(name=f"table_tex{k}", rgba=list(TABLE_RGBA), specular=0.0)
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = f"table_tex{k}"
+        mat.texrepeat = [4.0, 4.0]
+
+
+def _add_rope(spec: mujoco.MjSpec, sim: SimConfig) -> None:
+    """The capsule chain B0..B{n-1} along +x, resting on the table."""
+    rest = link_rest_positions(sim)
+    # Capsules' long axis is local z; rotate it onto x (90 degrees about y).
+    quat_x = [np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0]
+    parent = spec.worldbody
+    for i in range(sim.n_links):
+        pos = ([rest[0, 0], rest[0, 1], sim.link_radius_m] if i == 0 else
+               [sim.link_spacing_m, 0.0, 0.0])
+        body = parent.add_body(name=f"B{i}", pos=pos)
+        if i == 0:
+            body.add_freejoint(name="root")
+        else:
+            for axis_name, axis in (("y", [0, 1, 0]), ("z", [0, 0, 1])):
+                body.add_joint(
+                    name=f"J{i}{axis_name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
+                    pos=[-sim.link_spacing_m / 2, 0, 0], damping=sim.joint_damping,
+                    stiffness=sim.joint_stiffness,
+                )
+        body.add_geom(
+            name=f"G{i}", type=mujoco.mjtGeom.mjGEOM_CAPSULE, quat=quat_x,
+            size=[sim.link_radius_m, sim.link_half_length_m, 0.0], mass=sim.link_mass_kg,
+            friction=list(sim.friction), rgba=list(ROPE_RGBA), material="rope",
+        )
+        parent = body
+
+
+def build_model(sim: SimConfig) -> mujoco.MjModel:
+    """Compile the scene."""
+    return build_spec(sim).compile()
