@@ -16,6 +16,13 @@ from ropelab.utils.errors import UserError
 VERBS = "collect, verify, show, doctor, train, eval, plan, reproduce, report"
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with bad-usage errors as one stderr line (exit 2), pointing at --help."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _common_config(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="YAML/JSON config or profile name (configs/)")
     p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
@@ -47,13 +54,13 @@ def _non_negative(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (one sub-parser per verb, each with --help)."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ropelab",
         description="Learn to manipulate a rope from pixels: collect data in a MuJoCo rope world, "
         "train contrastive latent dynamics and baselines, plan with MPC, evaluate on paired "
         "episodes and reproduce the paper's tables.",
     )
-    sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True,
+    sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True, parser_class=_Parser,
                                 help=f"one of: {VERBS}")
 
     p = sub.add_parser("collect", help="collect a data set of random pick-and-drag trajectories",

@@ -150,6 +150,16 @@ class EvalConfig:
 
 
 @dataclass
+class StudyConfig:
+    """What `ropelab reproduce` runs: which methods, controllers and tables."""
+
+    methods: tuple[str, ...] = ("ours", "cfm", "visual_forward", "autoencoder", "planet")
+    controllers: tuple[str, ...] = ("random", "noop", "oracle")  # reference controllers
+    dr: bool = True  # Table 2: also collect a DR data set, train on it, evaluate under DR
+    figure_goal: str = "90"  # the goal of the Figure-5 grid (paper: vertical)
+
+
+@dataclass
 class Config:
     """Everything a stage needs; profiles fill it, the CLI overrides it."""
 
@@ -160,6 +170,7 @@ class Config:
     train: TrainConfig = field(default_factory=TrainConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    study: StudyConfig = field(default_factory=StudyConfig)
 
 
 T = TypeVar("T")

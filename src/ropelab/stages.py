@@ -74,3 +74,20 @@ def run_plan(cfg: Config, run: Path, goal: str, start: str, out: Path) -> Path:
     from ropelab.plan.episode import plan_episode
 
     return plan_episode(cfg, Path(run), goal, start, Path(out))
+
+
+def run_reproduce(profile: str, out: Path, overrides: list[str] | None = None) -> Path:
+    """Run or resume the whole study of `profile` in `out`; returns report.md."""
+    from ropelab.study import reproduce
+
+    return reproduce(profile, Path(out), overrides)
+
+
+def run_report(study: Path) -> Path:
+    """Regenerate a study's report from its saved evaluation files alone."""
+    from ropelab.study_report import write_report
+
+    if not (Path(study) / "stages.json").is_file():
+        raise UserError(f"{study} is not a study directory (no stages.json): run "
+                        "`ropelab reproduce --out` first")
+    return write_report(Path(study))

@@ -1,0 +1,20 @@
+# Seconds: every stage runs for real on a toy budget. For tests, not for numbers.
+data:
+  trajectories: 6
+  length: 3
+  test_trajectories: 4
+  shard_trajectories: 3
+model:
+  sequence_length: 3
+train:
+  epochs: 1
+  batch_size: 8
+  max_steps_per_epoch: 2
+  warmup_steps: 0
+plan:
+  candidates: 8
+  actions: 2
+eval:
+  goals: ["90", "0", "random"]
+  episodes: 1
+  oracle_candidates: 4

@@ -1,0 +1,66 @@
+"""Visual forward model baseline: predict the next image from the image and the action.
+
+PAPER.md item 9 ("Visual Forward Model"); CFM's cfm/baselines/train_visual_forward.py and
+`PixelForwardModel` in cfm/models.py are the reference (read, not copied).
+
+Design choices and why:
+- Network: `conv.PixelForwardNet`, a U-Net with the action injected as per-channel gains at
+  every decoder scale, CFM's layout (about 3.6 M parameters, like CFM's). See conv.py for why we
+  keep CFM's multiplicative gating rather than tiling the action as input channels.
+- Target: the next image itself, not the difference o_{t+1} - o_t: CFM's default
+  (`learn_delta` off) and the version the paper's table reports.
+- Loss: per-pixel MSE on images in [-1, 1] (CFM's), computed in float32 whatever the autocast
+  dtype, so bf16 training does not round the loss.
+- Planning: the "latent" is the image (float (B, 3, 64, 64) in [-1, 1]); `predict` is the
+  network; `distance` is the per-sample pixel MSE to the goal image. CFM ranks candidates by the
+  L2 norm of the same difference (cfm/evaluate_planning.py), which orders them identically.
+- Figure: rows o_t, true o_{t+1}, predicted o_{t+1}, so a copy-the-input model (a common failure
+  when the rope moves little) is visible at a glance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from ropelab.config import ModelConfig
+from ropelab.models.base import WorldModel
+from ropelab.models.conv import PixelForwardNet, image_grid, obs_to_signed, signed_to_uint8
+from ropelab.models.registry import register
+
+ACTION_DIM = 4  # (u, v, dx, dy), docs/architecture.md
+FIGURE_COLUMNS = 8
+
+
+@register("visual_forward")
+class VisualForward(WorldModel):
+    """Next-image prediction; plans by pixel distance between predicted and goal images."""
+
+    data_kind = "transition"
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__(cfg)
+        self.net = PixelForwardNet(ACTION_DIM)
+
+    def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
+        pred = self.net(obs_to_signed(batch["obs"]), batch["action"])
+        loss = F.mse_loss(pred.float(), obs_to_signed(batch["next_obs"]))
+        return loss, {"pixel_mse": loss.item()}
+
+    def encode(self, obs_uint8: Tensor) -> Tensor:
+        return obs_to_signed(obs_uint8)
+
+    def predict(self, latent: Tensor, action: Tensor) -> Tensor:
+        return self.net(latent, action)
+
+    def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
+        return (latent.float() - goal.float()).square().mean(dim=(1, 2, 3))
+
+    @torch.no_grad()
+    def figure(self, batch: dict[str, Tensor]) -> np.ndarray:
+        obs, action = batch["obs"][:FIGURE_COLUMNS], batch["action"][:FIGURE_COLUMNS]
+        pred = self.predict(self.encode(obs), action)
+        rows = [obs.cpu().numpy(), batch["next_obs"][:FIGURE_COLUMNS].cpu().numpy()]
+        return image_grid(rows + [signed_to_uint8(pred)])

@@ -1,0 +1,89 @@
+"""Pick-and-drag actions: the rope mask, pick sampling on it, and executing a drag.
+
+Action (PAPER.md item 1, CFM): float32 (4,) in [-1, 1], `(u, v, dx, dy)`: pick point in
+normalised image coordinates and a displacement in image axes times `SimConfig.drag_scale_m`
+(conventions: `ropelab.sim` docstring, conversions: `ropelab.sim.camera`).
+
+Rope mask. CFM segments the rope as the pixels whose R, G and B are all above 150
+(`SimConfig.rope_rgb_threshold`). ropelab keeps exactly that rule, with and without domain
+randomization, by keeping the rendered colours on the right side of the threshold:
+
+- without DR the scene's lighting (scene.py) renders CFM's table green at 146 and the rope's
+  darkest channel at >= ~160 over the central pixels of every cross-section;
+- under DR (randomize.py) the rope colour stays bright (every channel >= ROPE_MIN_CHANNEL), the
+  table colour and its textures stay dark (every channel <= TABLE_MAX_CHANNEL), and the light
+  levels are rescaled into a band where the dimmest lit rope pixel stays above the threshold
+  and the brightest table pixel below it. The walls lie outside the view. So the mask needs no
+  knowledge of the DR draw; tests/sim check it on DR images.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ropelab.config import SimConfig
+from ropelab.sim import camera
+
+_DEFAULT_THRESHOLD = SimConfig().rope_rgb_threshold
+
+
+def rope_mask(image: np.ndarray, threshold: int = _DEFAULT_THRESHOLD) -> np.ndarray:
+    """bool (H, W): pixels whose three channels all exceed `threshold` (CFM's rule)."""
+    return np.all(np.asarray(image)[..., :3] > threshold, axis=-1)
+
+
+def sample_actions(image: np.ndarray, rng: np.random.Generator, n: int,
+                   threshold: int = _DEFAULT_THRESHOLD) -> np.ndarray:
+    """(n, 4) float32 actions: picks at uniformly drawn rope pixels, (dx, dy) ~ U[-1, 1]^2.
+
+    A pick is the chosen pixel's centre plus uniform jitter within the pixel, so picks cover
+    the rope continuously. With an empty mask (rope hidden) picks are uniform over the image.
+    """
+    size_h, size_w = image.shape[:2]
+    rows, cols = np.nonzero(rope_mask(image, threshold))
+    if rows.size:
+        k = rng.integers(0, rows.size, size=n)
+        jitter = rng.uniform(-1.0, 1.0, size=(n, 2))
+        u = (2 * cols[k] + 1 + jitter[:, 0]) / size_w - 1
+        v = (2 * rows[k] + 1 + jitter[:, 1]) / size_h - 1
+        pick = np.stack([u, v], axis=1)
+    else:
+        pick = rng.uniform(-1.0, 1.0, size=(n, 2))
+    disp = rng.uniform(-1.0, 1.0, size=(n, 2))
+    return np.clip(np.concatenate([pick, disp], axis=1), -1.0, 1.0).astype(np.float32)
+
+
+def nearest_link(pick_uv: np.ndarray, link_xyz: np.ndarray, sim: SimConfig,
+                 cam_pos: np.ndarray | None = None) -> int:
+    """Index of the link whose projected centre is nearest the pick, in image space."""
+    uv = camera.world_to_image(link_xyz[:, :2], sim, z_m=link_xyz[:, 2], cam_pos=cam_pos)
+    return int(np.argmin(np.sum((uv - np.asarray(pick_uv)[None, :]) ** 2, axis=1)))
+
+
+def execute_drag(model: mujoco.MjModel, data: mujoco.MjData, sim: SimConfig,
+                 action: np.ndarray, link_body_ids: np.ndarray,
+                 cam_pos: np.ndarray | None = None) -> tuple[int, int]:
+    """Drag the link nearest the pick by (dx, -dy) * drag_scale_m; return (link, steps).
+
+    CFM (rope_dr.py): the target is fixed at the link's start position plus the displacement;
+    each physics step applies the planar force gain * (target - pos) to the link, until it is
+    within drag_tolerance_m or drag_max_steps have passed. Then `settle_steps` steps with no
+    force let the rope come (nearly) to rest before the next image. `steps` counts both.
+    """
+    action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+    link = nearest_link(action[:2], data.xpos[link_body_ids], sim, cam_pos)
+    body = int(link_body_ids[link])
+    target = data.xpos[body, :2] + camera.displacement_to_world(action[2:], sim)
+    steps = 0
+    for _ in range(sim.drag_max_steps):
+        error = target - data.xpos[body, :2]
+        if np.linalg.norm(error) <= sim.drag_tolerance_m:
+            break
+        data.xfrc_applied[body, :2] = sim.drag_gain_n_per_m * error
+        mujoco.mj_step(model, data)
+        steps += 1
+    data.xfrc_applied[body, :] = 0.0
+    for _ in range(sim.settle_steps):
+        mujoco.mj_step(model, data)
+    return link, steps + sim.settle_steps

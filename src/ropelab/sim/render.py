@@ -1,0 +1,132 @@
+"""Headless rendering: choose the GL backend, own the renderers, and `doctor()`.
+
+MuJoCo reads `MUJOCO_GL` once, when `mujoco` is first imported, so `choose_backend()` runs on
+import of `ropelab.sim` (this module is imported before anything that imports mujoco):
+
+1. `MUJOCO_GL` already set: respected as is.
+2. else EGL, if a throw-away subprocess can create an EGL context within a timeout (Mesa's
+   EGL renders on the CPU without a GPU or a display);
+3. else OSMesa, with one warning.
+
+The probe runs in a subprocess so that a broken driver can never hang or crash the caller;
+the choice is written to `os.environ`, so worker processes (spawned) inherit it and skip the
+probe. `LP_NUM_THREADS=0` is set too (unless set): Mesa's llvmpipe then rasterises in the
+calling thread, which is faster for tiny images and does not oversubscribe cores when one
+renderer runs per worker (issue 2 measured ~50 ms -> ~1 ms per 64x64 frame together with the
+scene settings below and in scene.py).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+import warnings
+
+_PROBE_TIMEOUT_S = 30.0  # a healthy EGL start takes < 2 s; anything slower counts as broken
+_PROBE = (
+    "import os; os.environ['MUJOCO_GL'] = 'egl'; import mujoco; "
+    "c = mujoco.GLContext(8, 8); c.make_current(); c.free()"
+)
+_chosen: str | None = None
+
+
+def choose_backend() -> str:
+    """The GL backend for MuJoCo ('egl', 'osmesa', or the user's MUJOCO_GL); sets the env."""
+    global _chosen
+    if _chosen is not None:
+        return _chosen
+    os.environ.setdefault("LP_NUM_THREADS", "0")
+    backend = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if not backend:
+        backend = "egl" if _egl_works() else "osmesa"
+        if backend == "osmesa":
+            warnings.warn("ropelab: EGL is not usable here; rendering with OSMesa (slower). "
+                          "Install libegl1 and libgl1-mesa-dri for EGL.", stacklevel=2)
+        if "mujoco" in sys.modules:
+            warnings.warn("ropelab: mujoco was imported before ropelab.sim; set MUJOCO_GL="
+                          f"{backend} in the environment so MuJoCo uses it.", stacklevel=2)
+        os.environ["MUJOCO_GL"] = backend
+    if backend in ("egl", "osmesa"):
+        os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+    _chosen = backend
+    return backend
+
+
+def _egl_works() -> bool:
+    try:
+        res = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True,
+                             timeout=_PROBE_TIMEOUT_S, env={**os.environ, "MUJOCO_GL": "egl"})
+    except (subprocess.TimeoutExpired, OSError):
+        return False
+    return res.returncode == 0
+
+
+choose_backend()
+
+import mujoco  # noqa: E402  (after choose_backend: MuJoCo reads MUJOCO_GL on import)
+import numpy as np  # noqa: E402
+
+_OFF_FLAGS = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+              mujoco.mjtRndFlag.mjRND_SKYBOX)
+
+
+class SceneRenderer:
+    """One square offscreen renderer of the camera "top" at one size, fast settings applied.
+
+    The offscreen buffer is sized to the request (MuJoCo sizes it from the model's
+    `vis.global_.offwidth/offheight` at context creation), so any figure size works.
+    """
+
+    def __init__(self, model: mujoco.MjModel, size: int) -> None:
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), size)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), size)
+        self.size = size
+        self._renderer = mujoco.Renderer(model, size, size)
+        for flag in _OFF_FLAGS:
+            self._renderer.scene.flags[flag] = 0
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        """uint8 (size, size, 3) RGB, row 0 at the top of the image."""
+        self._renderer.update_scene(data, camera="top")
+        return self._renderer.render()
+
+    def close(self) -> None:
+        """Free the GL context."""
+        self._renderer.close()
+
+
+def doctor() -> dict:
+    """Backend, versions, and whether (and how fast) a 64x64 rope render works here."""
+    import gymnasium
+
+    from ropelab.config import SimConfig
+    from ropelab.sim.scene import build_model
+
+    report: dict = {
+        "backend": choose_backend(),
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "gymnasium": gymnasium.__version__,
+        "python": sys.version.split()[0],
+        "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"),
+    }
+    try:
+        model = build_model(SimConfig())
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        renderer = SceneRenderer(model, 64)
+        image = renderer.render(data)  # the first frame pays for shader compilation
+        n = 20
+        start = time.perf_counter()
+        for _ in range(n):
+            image = renderer.render(data)
+        ms = (time.perf_counter() - start) / n * 1e3
+        renderer.close()
+        report["render_ok"] = bool(image.shape == (64, 64, 3) and image.max() > 0)
+        report["render_ms_64"] = round(ms, 3)
+    except Exception as e:  # doctor reports any failure instead of raising
+        report["render_ok"] = False
+        report["render_error"] = f"{type(e).__name__}: {e}"
+    return report

@@ -1,0 +1,162 @@
+"""`ropelab reproduce`: the whole study as a chain of stages keyed by config hashes.
+
+A study directory:
+```
+STUDY/config.yaml            the resolved profile
+STUDY/stages.json            one record per finished stage: key, seconds, machine, when
+STUDY/data/{nodr,dr}-KEY/    collected data sets
+STUDY/runs/METHOD-{nodr,dr}-KEY/   training runs
+STUDY/results/{nodr,dr}/NAME/      evaluations (results.json is the raw record of every episode)
+STUDY/report.md, report.html, figures/
+```
+Each stage's directory name carries a hash of everything that determines its output, so editing
+the profile reruns exactly the stages it affects; a stage recorded in stages.json is skipped; a
+stage that was interrupted resumes (collect and train with `resume=True`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from ropelab.config import (Config, apply_overrides, config_hash, load_profile, save_config,
+                            to_dict)
+from ropelab.utils.errors import UserError
+from ropelab.utils.io import read_json, write_json
+from ropelab.utils.log import get_logger
+
+log = get_logger("ropelab.study")
+
+CONDITIONS = ("nodr", "dr")
+
+
+def machine_line() -> str:
+    """CPU model and core count, for the wall-time table."""
+    import os
+
+    cpu = platform.processor() or "CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    try:
+        import torch
+
+        if torch.cuda.is_available():
+            cpu += f" + {torch.cuda.get_device_name(0)}"
+    except ImportError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores"
+
+
+class Study:
+    """Runs and records the stages of one study directory."""
+
+    def __init__(self, cfg: Config, out: Path) -> None:
+        self.cfg = cfg
+        self.out = Path(out)
+        self.records_path = self.out / "stages.json"
+        self.records: dict[str, dict] = (read_json(self.records_path)
+                                         if self.records_path.exists() else {})
+
+    # ---- bookkeeping ------------------------------------------------------------------
+    def stage(self, name: str, path: Path, fn: Callable[[bool], object]) -> Path:
+        """Run `fn(resume)` unless stage `name` (whose output is `path`) is already recorded."""
+        if name in self.records and path.exists():
+            log.info(f"skip {name} (done in {self.records[name]['seconds']:.0f} s)")
+            return path
+        resume = path.exists()
+        log.info(f"{'resume' if resume else 'run'} {name}")
+        t0 = time.time()
+        fn(resume)
+        self.records[name] = {"path": str(path.relative_to(self.out)),
+                              "seconds": round(time.time() - t0, 1),
+                              "machine": machine_line(),
+                              "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
+        write_json(self.records_path, self.records)
+        return path
+
+    # ---- the stages ---------------------------------------------------------------------
+    def data_cfg(self, condition: str) -> Config:
+        """The config a condition's data set is collected with."""
+        return dataclasses.replace(self.cfg, data=dataclasses.replace(self.cfg.data,
+                                                                       dr=condition == "dr"))
+
+    def collect(self, condition: str) -> Path:
+        """Collect the condition's data set."""
+        from ropelab.data.collect import collect
+
+        cfg = self.data_cfg(condition)
+        key = config_hash(cfg.sim, cfg.data, cfg.randomization if cfg.data.dr else None)
+        path = self.out / "data" / f"{condition}-{key}"
+        return self.stage(f"collect/{condition}", path,
+                          lambda resume: collect(cfg, path, resume=resume))
+
+    def train(self, method: str, condition: str, data: Path) -> Path:
+        """Train `method` on the condition's data set."""
+        from ropelab.train.loop import train
+
+        cfg = dataclasses.replace(self.data_cfg(condition),
+                                  model=dataclasses.replace(self.cfg.model, method=method))
+        key = config_hash(cfg.model, cfg.train, data.name)
+        path = self.out / "runs" / f"{method}-{condition}-{key}"
+        return self.stage(f"train/{method}/{condition}", path,
+                          lambda resume: train(cfg, data, path, resume=resume))
+
+    def evaluate(self, name: str, condition: str, data: Path, run: Path | None = None,
+                 controller: str | None = None, episodes: Path | None = None) -> Path:
+        """Evaluate a run or controller on the condition's paired episodes."""
+        from ropelab.eval.evaluate import evaluate
+
+        cfg = dataclasses.replace(self.cfg, eval=dataclasses.replace(self.cfg.eval,
+                                                                     dr=condition == "dr"))
+        key = config_hash(cfg.eval, cfg.plan, data.name, run.name if run else controller)
+        path = self.out / "results" / condition / f"{name}-{key}"
+        return self.stage(f"eval/{name}/{condition}", path,
+                          lambda resume: evaluate(cfg, data, path, run=run,
+                                                  controller=controller, episodes_file=episodes))
+
+    def run(self) -> Path:
+        """Every stage of the study, then the report."""
+        from ropelab.study_report import write_report
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        save_config(self.cfg, self.out / "config.yaml")
+        conditions = CONDITIONS if self.cfg.study.dr else CONDITIONS[:1]
+        for condition in conditions:
+            data = self.collect(condition)
+            runs = {m: self.train(m, condition, data) for m in self.cfg.study.methods}
+            # The first evaluation (a cheap controller) writes the episode list; every other
+            # method and controller reuses that exact file: a paired comparison.
+            first, *rest = (["noop"] + [c for c in self.cfg.study.controllers if c != "noop"])
+            first_dir = self.evaluate(first, condition, data, controller=first)
+            episodes = first_dir / "episodes.json"
+            for c in rest:
+                self.evaluate(c, condition, data, controller=c, episodes=episodes)
+            for m, run in runs.items():
+                self.evaluate(m, condition, data, run=run, episodes=episodes)
+        return write_report(self.out)
+
+
+def resolve_profile(profile: str, overrides: list[str] | None = None) -> Config:
+    """A profile (name in configs/ or a YAML path) with `section.field=value` overrides."""
+    return apply_overrides(load_profile(profile), list(overrides or []))
+
+
+def reproduce(profile: str, out: Path, overrides: list[str] | None = None) -> Path:
+    """Run (or resume) the study of `profile` in `out`; returns the report path."""
+    cfg = resolve_profile(profile, overrides)
+    out = Path(out)
+    saved = out / "config.yaml"
+    if saved.exists():
+        from ropelab.config import load_config
+
+        if to_dict(load_config(saved)) != to_dict(cfg):
+            log.info(f"{saved}: profile changed since the last run; stages it affects will rerun")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out} exists and is not a directory")
+    return Study(cfg, out).run()

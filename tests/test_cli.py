@@ -1,0 +1,55 @@
+"""The CLI: every verb has --help; bad usage is one stderr line and exit code 2."""
+
+import subprocess
+import sys
+
+import pytest
+
+from ropelab.cli import DISPATCH, build_parser, config_from_args
+
+VERBS = ["collect", "verify", "show", "doctor", "train", "eval", "plan", "reproduce", "report"]
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ropelab", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_every_design_verb_is_dispatched():
+    assert sorted(DISPATCH) == sorted(VERBS)
+
+
+@pytest.mark.parametrize("verb", VERBS)
+def test_help(verb, capsys):
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args([verb, "--help"])
+    assert e.value.code == 0
+    assert "usage: ropelab " + verb in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args", [
+    ["collect", "--out", "x", "--trajectories", "0"],
+    ["collect", "--out", "x", "--length", "-3"],
+    ["nosuchverb"],
+    ["train", "--data", "d"],
+])
+def test_bad_usage_is_one_line_exit_2(args):
+    r = run(*args)
+    assert r.returncode == 2
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_flags_override_set_override_config():
+    args = build_parser().parse_args(["train", "--data", "d", "--out", "o", "--config", "smoke",
+                                      "--set", "train.epochs=7", "--set", "train.lr=0.5",
+                                      "--lr", "0.25"])
+    cfg = config_from_args(args)
+    assert cfg.train.epochs == 7  # --set beats the profile
+    assert cfg.train.lr == 0.25  # the flag beats --set
+    assert cfg.train.batch_size == 8  # from the smoke profile
+
+
+def test_bad_config_file_is_user_error(tmp_path):
+    r = run("train", "--data", "d", "--out", str(tmp_path / "o"), "--config",
+            str(tmp_path / "missing.yaml"))
+    assert r.returncode == 2 and "config file not found" in r.stderr
