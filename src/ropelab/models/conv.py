@@ -59,9 +59,11 @@ def image_grid(rows: list[np.ndarray]) -> np.ndarray:
     g = GRID_GAP_PX
     grid = np.full((len(rows) * (h + g) + g, n * (w + g) + g, c), 255, dtype=np.uint8)
     for i, row in enumerate(rows):
+        top = g + i * (h + g)
         for j in range(n):
+            left = g + j * (w + g)
             tile = row[j] if j < len(row) else np.zeros((h, w, c), np.uint8)
-            grid[g + i * (h + g) : g + i * (h + g) + h, g + j * (w + g) : g + j * (w + g) + w] = tile
+            grid[top : top + h, left : left + w] = tile
     return grid
 
 

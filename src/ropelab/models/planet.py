@@ -19,7 +19,8 @@ Design choices and why:
   method Hafner et al. found necessary, so it is the fairer baseline.
 - Sizes are PlaNet's and CFM's defaults: belief 200, state 30, hidden 200, 1024-d conv
   embedding, std floor 0.1 (`MIN_STD`). They are constants here, not ModelConfig.z_dim/hidden,
-  because those fields hold CFM's contrastive latent size (8) and MLP width (64). ~5.3 M params.
+  because those fields hold CFM's contrastive latent size (8) and MLP width (64). 5.04 M params
+  (conv encoder 0.69 M, RSSM 0.56 M, decoder 3.80 M).
 - Frame 0 has a posterior from the zero belief and a (learned, constant) prior p(s_0 | h_0 = 0),
   so every frame, the first included, is reconstructed and KL-regularised; this is also exactly
   the state `encode` computes for planning, so planning uses a state the loss trained.
@@ -27,8 +28,9 @@ Design choices and why:
   CFM's script) on images in [-1, 1] (CFM's normalisation); free nats applied per frame and
   sample to the KL summed over state dimensions (PlaNet, CFM). No latent overshooting (off in
   CFM's script, and a one-step planner never rolls the prior further than one step).
-- Losses and the KL are computed in float32; the GRU state is kept in float32 between steps so a
-  bf16 autocast cannot accumulate rounding along the sequence.
+- Under bf16 autocast only the convs (encoder, decoder: nearly all the compute) run in bf16. The
+  RSSM (GRU and MLPs, cheap) runs in float32 with autocast off, so rounding cannot accumulate
+  along the sequence or blur the planner's state distances; losses and the KL are float32.
 - Planning uses means, never samples: `encode` = (h_0 = 0, mean of q(s_0 | 0, o)),
   `predict` = one prior step (h' = GRU(h, [s, a]), s' = mean of p(s' | h')), so the planner's
   scores are deterministic and a candidate is judged by the model's expected outcome.
@@ -71,8 +73,8 @@ FIGURE_COLUMNS = 8
 
 
 def _gaussian(params: Tensor) -> tuple[Tensor, Tensor]:
-    """(B, 2S) network output -> mean, std (softplus + floor), both float32."""
-    mean, raw_std = params.float().chunk(2, dim=-1)
+    """(B, 2S) network output -> mean, std (softplus + floor)."""
+    mean, raw_std = params.chunk(2, dim=-1)
     return mean, F.softplus(raw_std) + MIN_STD
 
 
@@ -83,7 +85,10 @@ def gaussian_kl(mq: Tensor, sq: Tensor, mp: Tensor, sp: Tensor) -> Tensor:
 
 
 class RSSM(nn.Module):
-    """The transition, prior and posterior networks of PlaNet's RSSM (module docstring)."""
+    """The transition, prior and posterior networks of PlaNet's RSSM (module docstring).
+
+    Every method takes and returns float32 and runs with autocast off (module docstring).
+    """
 
     def __init__(self, embed_dim: int) -> None:
         super().__init__()
@@ -99,15 +104,20 @@ class RSSM(nn.Module):
         )
 
     def step(self, belief: Tensor, state: Tensor, action: Tensor) -> Tensor:
-        """h' = GRU(h, relu(W [s, a])), returned in float32."""
-        x = F.relu(self.state_action(torch.cat([state, action.to(state.dtype)], dim=-1)))
-        return self.gru(x, belief).float()
+        """h' = GRU(h, relu(W [s, a]))."""
+        with torch.autocast(belief.device.type, enabled=False):
+            x = F.relu(self.state_action(torch.cat([state, action], -1).float()))
+            return self.gru(x, belief.float())
 
     def prior(self, belief: Tensor) -> tuple[Tensor, Tensor]:
-        return _gaussian(self.prior_net(belief))
+        """Mean and std of p(s | h)."""
+        with torch.autocast(belief.device.type, enabled=False):
+            return _gaussian(self.prior_net(belief.float()))
 
     def posterior(self, belief: Tensor, embed: Tensor) -> tuple[Tensor, Tensor]:
-        return _gaussian(self.posterior_net(torch.cat([belief, embed.to(belief.dtype)], -1)))
+        """Mean and std of q(s | h, e(o))."""
+        with torch.autocast(belief.device.type, enabled=False):
+            return _gaussian(self.posterior_net(torch.cat([belief, embed], -1).float()))
 
 
 @register("planet")

@@ -70,31 +70,68 @@ import numpy as np  # noqa: E402
 
 _OFF_FLAGS = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
               mujoco.mjtRndFlag.mjRND_SKYBOX)
+_MAX_GEOMS = 256  # scene buffer: the rope scene has 30 geoms
+
+
+def _gl_context_class() -> type:
+    """The GLContext class for the chosen backend, imported directly.
+
+    Going through `mujoco.GLContext` would use whatever MUJOCO_GL said when mujoco was first
+    imported (GLFW, needing a display, if mujoco was imported before ropelab.sim).
+    """
+    backend = choose_backend()
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    elif backend == "osmesa":
+        from mujoco.osmesa import GLContext
+    else:
+        from mujoco.glfw import GLContext
+    return GLContext
 
 
 class SceneRenderer:
     """One square offscreen renderer of the camera "top" at one size, fast settings applied.
 
-    The offscreen buffer is sized to the request (MuJoCo sizes it from the model's
-    `vis.global_.offwidth/offheight` at context creation), so any figure size works.
+    A thin version of `mujoco.Renderer` that owns its GL context (see `_gl_context_class`) and
+    a small scene buffer. The offscreen buffer is sized to the request (MuJoCo sizes it from
+    the model's `vis.global_.offwidth/offheight` at context creation), so any figure size works.
     """
 
     def __init__(self, model: mujoco.MjModel, size: int) -> None:
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), size)
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), size)
         self.size = size
-        self._renderer = mujoco.Renderer(model, size, size)
+        self._model = model
+        self._gl = _gl_context_class()(size, size)
+        self._gl.make_current()
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._scene = mujoco.MjvScene(model, maxgeom=_MAX_GEOMS)
         for flag in _OFF_FLAGS:
-            self._renderer.scene.flags[flag] = 0
+            self._scene.flags[flag] = 0
+        self._option = mujoco.MjvOption()
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._camera.fixedcamid = model.camera("top").id
+        self._rect = mujoco.MjrRect(0, 0, size, size)
+        self._pixels = np.empty((size, size, 3), dtype=np.uint8)
 
     def render(self, data: mujoco.MjData) -> np.ndarray:
-        """uint8 (size, size, 3) RGB, row 0 at the top of the image."""
-        self._renderer.update_scene(data, camera="top")
-        return self._renderer.render()
+        """uint8 (size, size, 3) RGB, row 0 at the top of the image (a new array)."""
+        self._gl.make_current()
+        mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera,
+                               mujoco.mjtCatBit.mjCAT_ALL, self._scene)
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+        mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
+        return self._pixels[::-1].copy()  # OpenGL's row 0 is the bottom
 
     def close(self) -> None:
-        """Free the GL context."""
-        self._renderer.close()
+        """Free the GL resources (idempotent)."""
+        if self._gl is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._gl.free()
+            self._gl = None
 
 
 def doctor() -> dict:

@@ -23,7 +23,9 @@ from ropelab.config import SimConfig
 # rope's darkest channel renders > rope_rgb_threshold and the table's brightest one below it).
 ROPE_RGBA = (1.0, 0.871, 0.678, 1.0)  # CFM rope colour
 TABLE_RGBA = (0.18, 0.545, 0.341, 1.0)  # CFM ground colour
-WALL_RGBA = (1.0, 1.0, 1.0, 1.0)  # CFM white walls
+# CFM's walls are white, but they lie just outside the nominal view; ours are grey so that a
+# DR-jittered camera that catches their inner faces does not put them into the rope mask.
+WALL_RGBA = (0.4, 0.4, 0.4, 1.0)
 WALL_HEIGHT_M = 0.05  # tall enough that a dragged rope cannot hop over
 WALL_THICKNESS_M = 0.02  # walls sit outside the table: inner faces at +-table_half_m
 HEADLIGHT_AMBIENT = 0.7  # uniform light from the camera (no direction dependence)
@@ -69,7 +71,7 @@ def build_spec(sim: SimConfig) -> mujoco.MjSpec:
     half = sim.table_half_m
     world.add_geom(
         name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[half, half, 0.01],
-        rgba=list(TABLE_RGBA), material="table_plain", friction=list(sim.friction),
+        material="table_plain", friction=list(sim.friction),
     )
     for i, (sx, sy) in enumerate([(1, 0), (-1, 0), (0, 1), (0, -1)]):
         # A wall's inner face lies on the table edge; long walls overlap at the corners.
@@ -79,8 +81,7 @@ def build_spec(sim: SimConfig) -> mujoco.MjSpec:
         off = half + WALL_THICKNESS_M / 2
         world.add_geom(
             name=f"wall{i}", type=mujoco.mjtGeom.mjGEOM_BOX, size=size,
-            pos=[sx * off, sy * off, WALL_HEIGHT_M / 2], rgba=list(WALL_RGBA),
-            material="wall",
+            pos=[sx * off, sy * off, WALL_HEIGHT_M / 2], material="wall",
         )
     world.add_light(
         name="top", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0, 0, 1.0],
@@ -139,7 +140,7 @@ def _add_rope(spec: mujoco.MjSpec, sim: SimConfig) -> None:
         body.add_geom(
             name=f"G{i}", type=mujoco.mjtGeom.mjGEOM_CAPSULE, quat=quat_x,
             size=[sim.link_radius_m, sim.link_half_length_m, 0.0], mass=sim.link_mass_kg,
-            friction=list(sim.friction), rgba=list(ROPE_RGBA), material="rope",
+            friction=list(sim.friction), material="rope",
         )
         parent = body
 

@@ -1,0 +1,109 @@
+"""Torch views over a data set split: transitions (o_t, a_t, o_{t+1}) and action windows.
+
+Both views have a batched `__getitems__(indices) -> dict[str, Tensor]`; torch's DataLoader
+calls it with a whole batch of indices when the dataset defines it, and `collate_batched`
+passes the dict through. A batch is therefore one numpy fancy index per shard memory map
+instead of `batch_size` small reads and a stack (c-swm's StateTransitionsDataset maps a flat
+index to (episode, step) the same way). Observations stay uint8; models convert in `encode`.
+
+    loader = DataLoader(TransitionDataset(root, "train"), batch_size=128, shuffle=True,
+                        collate_fn=collate_batched)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ropelab.data.storage import SplitArrays, open_dataset
+from ropelab.utils.errors import UserError
+
+OBS_SIZE = 64  # models take 64x64 RGB observations (PAPER.md item 1)
+
+
+def collate_batched(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """DataLoader collate_fn for the views below: the batch is already a dict of tensors."""
+    return batch
+
+
+def _open_split(root: str | Path, split: str, image_size: int) -> SplitArrays:
+    arrays = open_dataset(root, image_size=image_size).split(split)
+    if arrays.n_trajectories == 0:
+        raise UserError(f"{root}: split {split!r} is empty")
+    return arrays
+
+
+class _View(Dataset):
+    """Shared indexing: a flat item index -> (trajectory, first step)."""
+
+    def __init__(self, arrays: SplitArrays, per_trajectory: int):
+        self.arrays = arrays
+        self.per_trajectory = per_trajectory
+
+    def __len__(self) -> int:
+        return self.arrays.n_trajectories * self.per_trajectory
+
+    def _locate(self, indices: Sequence[int] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        idx = np.asarray(indices, dtype=np.int64).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= len(self)):
+            raise IndexError(f"index out of range [0, {len(self)})")
+        return idx // self.per_trajectory, idx % self.per_trajectory
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        """One item: the subclass's batched `__getitems__` with a batch of one, unbatched."""
+        return {k: v[0] for k, v in self.__getitems__([index]).items()}
+
+
+class TransitionDataset(_View):
+    """Transitions of a split: item = {obs, action, next_obs}.
+
+    obs, next_obs: uint8 (64, 64, 3); action: float32 (4,). Index i is step i % T of
+    trajectory i // T.
+    """
+
+    def __init__(self, root: str | Path, split: str = "train", image_size: int = OBS_SIZE):
+        arrays = _open_split(root, split, image_size)
+        super().__init__(arrays, arrays.length)
+
+    def __getitems__(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
+        """A batch: obs, next_obs uint8 (B, 64, 64, 3); action float32 (B, 4)."""
+        traj, t = self._locate(indices)
+        frames = self.arrays.obs(traj, np.stack([t, t + 1], axis=1))  # (B, 2, H, W, 3)
+        return {"obs": torch.from_numpy(np.ascontiguousarray(frames[:, 0])),
+                "action": torch.from_numpy(self.arrays.actions(traj, t)),
+                "next_obs": torch.from_numpy(np.ascontiguousarray(frames[:, 1]))}
+
+
+class SequenceDataset(_View):
+    """Windows of `length` consecutive actions: item = {obs (L+1, 64, 64, 3) uint8,
+    action (L, 4) float32}; `length == T` gives whole trajectories (one window each)."""
+
+    def __init__(self, root: str | Path, split: str = "train", length: int = 10,
+                 image_size: int = OBS_SIZE):
+        arrays = _open_split(root, split, image_size)
+        if not 1 <= length <= arrays.length:
+            raise UserError(f"{root}: sequence length {length} must be in 1..{arrays.length} "
+                            "(the trajectories' length)")
+        super().__init__(arrays, arrays.length - length + 1)
+        self.length = length
+
+    def __getitems__(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
+        """A batch: obs uint8 (B, L+1, 64, 64, 3); action float32 (B, L, 4)."""
+        traj, start = self._locate(indices)
+        steps = start[:, None] + np.arange(self.length + 1)  # (B, L+1)
+        return {"obs": torch.from_numpy(self.arrays.obs(traj, steps)),
+                "action": torch.from_numpy(self.arrays.actions(traj, steps[:, :-1]))}
+
+
+def dataset_for(kind: str, root: str | Path, split: str, length: int = 10) -> Any:
+    """The view a method's `data_kind` asks for ("transition" or "sequence")."""
+    if kind == "transition":
+        return TransitionDataset(root, split)
+    if kind == "sequence":
+        return SequenceDataset(root, split, length)
+    raise ValueError(f"unknown data kind {kind!r}; expected 'transition' or 'sequence'")

@@ -1,0 +1,52 @@
+"""`ropelab verify DIR`: check every shard against the manifest and name what is wrong.
+
+Checks, per split: the manifest parses and has the expected format; the collection finished;
+every planned shard is listed and present; each shard's files exist with the shapes and
+dtypes the config implies, match their manifest checksums, and were made with the data set's
+config (`config_id`, also recorded in the shard's own shard.json); the counts add up.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ropelab.data import storage
+from ropelab.utils.errors import UserError
+
+
+def verify(root: Path) -> list[str]:
+    """Readable problems with data set `root` (empty list = every shard is intact)."""
+    root = Path(root)
+    try:
+        manifest = storage.read_manifest(root)
+    except UserError as e:
+        return [str(e)]
+    problems = []
+    try:
+        if storage.config_id(manifest["config"]) != manifest["config_id"]:
+            problems.append(f"{root / storage.MANIFEST}: config does not match its config_id")
+    except (KeyError, TypeError) as e:
+        return [f"{root / storage.MANIFEST}: malformed manifest (missing {e})"]
+    if not manifest.get("complete"):
+        problems.append(f"{root}: collection incomplete; finish it with `ropelab collect "
+                        "--resume` and the same flags")
+    for split in storage.SPLITS:
+        info = manifest["splits"][split]
+        shards = info["shards"]
+        indices = sorted(e["index"] for e in shards)
+        missing = sorted(set(range(info["planned_shards"])) - set(indices))
+        if missing:
+            problems.append(f"{root / split}: shard(s) {missing} not finished")
+        if len(indices) != len(set(indices)):
+            problems.append(f"{root / split}: duplicate shard entries in the manifest")
+        n = sum(e["trajectories"] for e in shards)
+        if not missing and n != manifest["counts"][split]["trajectories"]:
+            problems.append(f"{root / split}: shards hold {n} trajectories, manifest counts "
+                            f"{manifest['counts'][split]['trajectories']}")
+        for entry in shards:
+            problems += storage.check_shard(root / split / entry["name"], entry, manifest)
+        listed = {e["name"] for e in shards}
+        for extra in sorted((root / split).glob("shard_*")):
+            if extra.name not in listed:
+                problems.append(f"{extra}: not in the manifest")
+    return problems

@@ -1,0 +1,221 @@
+"""The paired episode list: generated once from a seed, saved, and run by every method.
+
+An episode is (start state, goal, seed, DR parameters). Starts are the first frames of the
+data set's held-out TEST trajectories; a named goal ("0", "45", "90", "135") is the straight
+rope of `sim.goal`; a "random" goal is the final state of ANOTHER test trajectory (paper item 8).
+Episode j of every goal starts from the same test trajectory, and episode (goal, j) depends
+only on (EvalConfig.seed, goal, j), so a list with fewer goals or episodes is a sub-list of a
+larger one.
+
+The goal image is rendered from the goal state in the episode's own world (same DR visuals as
+the observations), so a learned model compares like with like. With `EvalConfig.dr` each
+episode draws fresh DR parameters from its seed; the DR of the test split's collection (if
+any) is only recorded (`test_split_dr`), since a start state is valid under any DR draw.
+
+`episodes.json` (format "ropelab-episodes-v1") is self-contained: sim config, states (float64
+as JSON numbers, which round-trip exactly), goal images as base64 PNG, and a `digest` of it
+all that keys caches (the oracle's) and proves two results ran the same episodes.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from PIL import Image
+
+from ropelab.config import EvalConfig, RandomizationConfig, SimConfig, from_dict, to_dict
+from ropelab.utils.errors import UserError
+from ropelab.utils.io import read_json, write_json
+from ropelab.utils.seeding import child_seed, make_rng
+
+FORMAT = "ropelab-episodes-v1"
+NAMED_GOALS = ("0", "45", "90", "135")
+ALL_GOALS = (*NAMED_GOALS, "random")  # position = the goal's key in child_seed
+_STREAM_EPISODE, _STREAM_GOAL_TRAJ = 1, 2  # child_seed streams under EvalConfig.seed
+
+
+@dataclass
+class Episode:
+    """One evaluation episode; every controller starts from exactly this."""
+
+    id: str  # "<goal>/<index>", unique in a list; results are paired on it
+    goal: str  # "0" | "45" | "90" | "135" | "random"
+    index: int  # j-th episode of this goal
+    seed: int  # the controller's rng for this episode: make_rng(seed)
+    start_trajectory: int  # test-split trajectory whose first frame is the start
+    start_state: np.ndarray  # float64 physics state (RopeWorld.get_state)
+    goal_links: np.ndarray  # (25, 2) metres
+    goal_state: np.ndarray  # float64 physics state of the goal
+    goal_image: np.ndarray  # uint8 (H, W, 3), rendered in this episode's world
+    goal_trajectory: int | None = None  # the other test trajectory of a "random" goal
+    dr: dict | None = None  # DR parameters (RopeWorld.apply_dr), None without DR
+
+    def to_json(self) -> dict[str, Any]:
+        return {"id": self.id, "goal": self.goal, "index": self.index, "seed": self.seed,
+                "start_trajectory": self.start_trajectory,
+                "start_state": self.start_state.tolist(),
+                "goal_trajectory": self.goal_trajectory,
+                "goal_links": self.goal_links.tolist(), "goal_state": self.goal_state.tolist(),
+                "goal_image_png": encode_png(self.goal_image), "dr": self.dr}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Episode:
+        return cls(id=d["id"], goal=d["goal"], index=int(d["index"]), seed=int(d["seed"]),
+                   start_trajectory=int(d["start_trajectory"]),
+                   start_state=np.asarray(d["start_state"], dtype=np.float64),
+                   goal_links=np.asarray(d["goal_links"], dtype=np.float64),
+                   goal_state=np.asarray(d["goal_state"], dtype=np.float64),
+                   goal_image=decode_png(d["goal_image_png"]),
+                   goal_trajectory=d.get("goal_trajectory"), dr=d.get("dr"))
+
+
+@dataclass
+class EpisodeSet:
+    """A saved episode list with the simulator it runs in."""
+
+    episodes: list[Episode]
+    sim: SimConfig
+    meta: dict[str, Any] = field(default_factory=dict)  # data set, eval config, test_split_dr
+
+    @property
+    def digest(self) -> str:
+        """sha256 (16 hex) of the sim config and every episode: equal digest = same episodes."""
+        blob = json.dumps([to_dict(self.sim), [e.to_json() for e in self.episodes]],
+                          sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def by_goal(self) -> dict[str, list[Episode]]:
+        out: dict[str, list[Episode]] = {}
+        for e in self.episodes:
+            out.setdefault(e.goal, []).append(e)
+        return out
+
+
+def encode_png(image: np.ndarray) -> str:
+    """uint8 HWC RGB -> base64 PNG text (lossless)."""
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(image, dtype=np.uint8), "RGB").save(buf, "PNG")
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def decode_png(text: str) -> np.ndarray:
+    """base64 PNG text -> uint8 HWC RGB."""
+    with Image.open(io.BytesIO(base64.b64decode(text))) as im:
+        return np.asarray(im.convert("RGB"), dtype=np.uint8).copy()
+
+
+def check_goals(goals: tuple[str, ...] | list[str]) -> None:
+    """UserError naming the first unknown goal."""
+    for g in goals:
+        if g not in ALL_GOALS:
+            raise UserError(f"unknown goal {g!r}: use a comma list of {', '.join(ALL_GOALS)}")
+    if not goals:
+        raise UserError("no goals given: use e.g. --goals 90,0,135,45,random")
+
+
+def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None = None,
+                     randomization: RandomizationConfig | None = None) -> EpisodeSet:
+    """Draw the episode list for `eval_cfg` from `data_dir`'s test split (see module doc).
+
+    `sim` defaults to the data set's simulator config; another one is a UserError, since the
+    test states belong to the data set's model. `randomization` (the DR ranges, used only with
+    `eval_cfg.dr`) defaults to the data set's ranges, else RandomizationConfig().
+    """
+    from ropelab.data.storage import open_dataset
+    from ropelab.sim import RopeWorld, goal as named_goal
+    from ropelab.sim.randomize import draw_dr
+
+    check_goals(eval_cfg.goals)
+    if eval_cfg.episodes < 1:
+        raise UserError(f"eval.episodes must be >= 1, got {eval_cfg.episodes}")
+    ds = open_dataset(data_dir)
+    has_test = bool(ds.manifest.get("splits", {}).get("test", {}).get("shards"))
+    n_test = ds.split("test").n_trajectories if has_test else 0
+    if n_test == 0:
+        raise UserError(f"{data_dir} has no test split: evaluation starts from held-out "
+                        "trajectories; collect with --test-trajectories >= 1")
+    if sim is not None and to_dict(sim) != to_dict(ds.sim):
+        raise UserError(f"{data_dir} was collected with another sim config than the one given; "
+                        "evaluate with the data set's sim config (drop the sim.* overrides)")
+    sim = ds.sim
+    if "random" in eval_cfg.goals and n_test < 2:
+        raise UserError(f"{data_dir}: a 'random' goal needs >= 2 test trajectories")
+    rcfg = randomization or ds.randomization or RandomizationConfig()
+    test = ds.split("test")
+    last = test.length  # index of a trajectory's final frame
+    starts = make_rng(eval_cfg.seed).permutation(n_test)
+
+    world = RopeWorld(sim)
+    episodes: list[Episode] = []
+    try:
+        for g in eval_cfg.goals:
+            gkey = ALL_GOALS.index(g)
+            fixed = None if g == "random" else named_goal(g, sim)
+            for j in range(eval_cfg.episodes):
+                seed = child_seed(eval_cfg.seed, _STREAM_EPISODE, gkey, j)
+                start = int(starts[j % n_test])
+                dr = draw_dr(rcfg, make_rng(seed, 0), n_links=sim.n_links) if eval_cfg.dr \
+                    else None
+                other = None
+                if fixed is None:
+                    other = int(make_rng(eval_cfg.seed, _STREAM_GOAL_TRAJ, j)
+                                .integers(0, n_test - 1))
+                    other += other >= start  # any test trajectory but the start's
+                    goal_links = test.links(other, last)[0].astype(np.float64)
+                    goal_state = test.states(other, last)[0]
+                else:
+                    goal_links = np.asarray(fixed.links, dtype=np.float64)
+                    goal_state = np.asarray(fixed.state, dtype=np.float64)
+                world.apply_dr(dr)
+                world.set_state(goal_state)
+                episodes.append(Episode(
+                    id=f"{g}/{j:04d}", goal=g, index=j, seed=seed, start_trajectory=start,
+                    start_state=test.states(start, 0)[0], goal_links=goal_links,
+                    goal_state=goal_state, goal_image=world.render(), goal_trajectory=other,
+                    dr=dr))
+    finally:
+        world.close()
+    meta = {"data": str(Path(data_dir).resolve()), "data_config_id": ds.manifest.get("config_id"),
+            "test_split_dr": bool(ds.manifest["config"]["data"]["dr"]),
+            "test_trajectories": int(n_test), "eval": to_dict(eval_cfg),
+            "randomization": to_dict(rcfg) if eval_cfg.dr else None}
+    return EpisodeSet(episodes, sim, meta)
+
+
+def make_episodes(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None = None,
+                  randomization: RandomizationConfig | None = None) -> list[Episode]:
+    """The episode list alone (see `make_episode_set`)."""
+    return make_episode_set(data_dir, eval_cfg, sim, randomization).episodes
+
+
+def save_episodes(path: Path, eset: EpisodeSet) -> Path:
+    """Write `episodes.json` atomically; returns the path."""
+    write_json(path, {"format": FORMAT, "digest": eset.digest, "sim": to_dict(eset.sim),
+                      **eset.meta, "episodes": [e.to_json() for e in eset.episodes]})
+    return Path(path)
+
+
+def load_episodes(path: Path) -> EpisodeSet:
+    """Read an `episodes.json`; UserError if it is missing, foreign or was edited."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"episodes file not found: {path}")
+    try:
+        d = read_json(path)
+    except (OSError, json.JSONDecodeError) as e:
+        raise UserError(f"{path} is not readable JSON ({e})") from None
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        raise UserError(f"{path} is not a {FORMAT} episode list (written by ropelab eval)")
+    meta = {k: v for k, v in d.items() if k not in ("format", "digest", "sim", "episodes")}
+    eset = EpisodeSet([Episode.from_json(e) for e in d["episodes"]],
+                      from_dict(SimConfig, d["sim"], "episodes.sim"), meta)
+    if eset.digest != d.get("digest"):
+        raise UserError(f"{path}: digest mismatch (the file was edited); regenerate it")
+    return eset

@@ -1,0 +1,238 @@
+"""`ropelab eval`: run a trained model (MPC) or a reference controller on the paired episodes.
+
+Writes into `out`:
+- `episodes.json`: the episode list that was run (a copy when `--episodes-file` was given),
+- `results.json`: config, who ran (method + run path, or controller), the episode digest, DR
+  facts (episodes under DR? model trained with DR? test split collected with DR?), per-goal
+  summaries and every episode's record (errors after actions 0..A, actions, IoU, XOR),
+- `episodes.csv` (one row per episode), `summary.csv` (per goal: n, mean, s.e., 95% CI of the
+  final geom error, mean IoU and XOR), `table.md` (paper layout), `curves.png`,
+- `frames/<goal>.npy`: every frame of each goal's first episode (for the Figure-5 grid) and
+  `examples/<goal>.png`: that episode as a strip with the actions drawn and the goal.
+
+Episodes: generated from `cfg.eval` and the data set's test split, unless `episodes_file` is
+given, in which case that list is run as is (its goals and counts win over `cfg.eval`). The
+oracle is expensive, so its records are cached per (episode digest, oracle K, actions) in
+`oracle_cache/` beside the episode file (or in `out`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from ropelab.config import Config, config_hash, to_dict
+from ropelab.eval import stats
+from ropelab.eval.episodes import EpisodeSet, load_episodes, make_episode_set, save_episodes
+from ropelab.eval.figures import Curve, curves_by_goal, save_png, strip
+from ropelab.eval.rollout import rollout
+from ropelab.eval.tables import markdown_table
+from ropelab.plan.controllers import CONTROLLERS, has_checkpoint
+from ropelab.utils.errors import UserError
+from ropelab.utils.io import atomic_write, read_json, write_json
+
+RESULTS_FORMAT = "ropelab-results-v1"
+
+
+def _check_who(run: Path | None, controller: str | None) -> None:
+    if (run is None) == (controller is None):
+        raise UserError("give exactly one of --run RUN or --controller NAME")
+    if controller is not None and controller not in CONTROLLERS:
+        raise UserError(f"unknown controller {controller!r}: use {', '.join(CONTROLLERS)}")
+    if run is not None:
+        if not Path(run).is_dir():
+            raise UserError(f"run directory not found: {run}")
+        if not has_checkpoint(Path(run)):
+            raise UserError(f"{run} has no checkpoint (checkpoints/best.pt or last.pt): "
+                            "train it first with `ropelab train --out RUN`")
+
+
+def run_facts(run: Path) -> dict[str, Any]:
+    """Method name and whether the run was trained on a DR data set (None if unknown).
+
+    The method comes from the checkpoint; DR from the manifest of the data set that run.json's
+    `data_dir` names (`config.data.dr`), when that data set is still readable.
+    """
+    from ropelab.train.checkpoint import checkpoint_path, load_checkpoint
+
+    which = "best" if checkpoint_path(run, "best").is_file() else "last"
+    method = load_checkpoint(checkpoint_path(run, which))["method"]
+    dr = None
+    run_json = Path(run) / "run.json"
+    data_dir = read_json(run_json).get("data_dir") if run_json.is_file() else None
+    manifest = Path(data_dir) / "manifest.json" if data_dir else None
+    if manifest is not None and manifest.is_file():
+        dr = bool(read_json(manifest)["config"]["data"]["dr"])
+    return {"method": method, "checkpoint": which, "trained_with_dr": dr,
+            "data_dir": data_dir}
+
+
+def summarize_records(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per goal: final-error Summary fields plus mean IoU and XOR, in first-seen goal order."""
+    by_goal: dict[str, list[dict[str, Any]]] = {}
+    for r in records:
+        by_goal.setdefault(r["goal"], []).append(r)
+    out = {}
+    for goal, rs in by_goal.items():
+        s = stats.summarize([r["final_error"] for r in rs])
+        out[goal] = {**s.as_dict(), "start_mean": float(np.mean([r["errors"][0] for r in rs])),
+                     "iou_mean": float(np.mean([r["iou"] for r in rs])),
+                     "xor_mean": float(np.mean([r["xor"] for r in rs]))}
+    return out
+
+
+def error_curves(records: list[dict[str, Any]]) -> dict[str, Curve]:
+    """Per goal: (mean, low, high) of the geom error after each action 0..A."""
+    by_goal: dict[str, list[list[float]]] = {}
+    for r in records:
+        by_goal.setdefault(r["goal"], []).append(r["errors"])
+    curves = {}
+    for goal, rows in by_goal.items():
+        errs = np.asarray(rows)  # (n, A+1)
+        per_step = [stats.summarize(errs[:, t]) for t in range(errs.shape[1])]
+        mean = np.array([s.mean for s in per_step])
+        half = np.nan_to_num(np.array([s.ci95 for s in per_step]))
+        curves[goal] = (mean, mean - half, mean + half)
+    return curves
+
+
+def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    with atomic_write(path, "w") as f:
+        f.write(buf.getvalue())
+
+
+def _oracle_records(cfg: Config, eset: EpisodeSet, cache_dir: Path, keep: set[str],
+                    progress: bool) -> list[dict[str, Any]]:
+    key = config_hash({"digest": eset.digest, "k": cfg.eval.oracle_candidates,
+                       "actions": cfg.plan.actions})
+    records_path = cache_dir / f"oracle-{key}.json"
+    frames_path = cache_dir / f"oracle-{key}-frames.npz"
+    if records_path.is_file() and frames_path.is_file():
+        records = read_json(records_path)
+        with np.load(frames_path) as frames:
+            for r in records:
+                r["frames"] = frames[r["id"].replace("/", "_")] if r["id"] in keep else None
+        return records
+    records = rollout("oracle", eset, cfg.plan, cfg.eval, progress=progress, keep_frames=keep)
+    write_json(records_path, [{k: v for k, v in r.items() if k != "frames"} for r in records])
+    with atomic_write(frames_path) as f:
+        np.savez(f, **{r["id"].replace("/", "_"): r["frames"] for r in records
+                       if r["frames"] is not None})
+    return records
+
+
+def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
+             controller: str | None = None, episodes_file: Path | None = None,
+             progress: bool = True) -> Path:
+    """Evaluate `run` (MPC with its model) or `controller` on paired episodes; returns `out`."""
+    _check_who(run, controller)
+    out = Path(out)
+    if episodes_file is not None:
+        eset = load_episodes(Path(episodes_file))
+    else:
+        eset = make_episode_set(Path(data), cfg.eval, randomization=cfg.randomization)
+    out.mkdir(parents=True, exist_ok=True)
+    save_episodes(out / "episodes.json", eset)
+    by_goal = eset.by_goal()
+    keep = {eps[0].id for eps in by_goal.values()}
+
+    if run is not None:
+        facts = run_facts(Path(run))
+        label = facts["method"]
+        records = rollout(Path(run).resolve(), eset, cfg.plan, cfg.eval, device=cfg.train.device,
+                          keep_frames=keep, progress=progress)
+    else:
+        facts = {"method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None}
+        label = controller
+        if controller == "oracle":
+            cache = (Path(episodes_file).parent if episodes_file else out) / "oracle_cache"
+            records = _oracle_records(cfg, eset, cache, keep, progress)
+        else:
+            records = rollout(controller, eset, cfg.plan, cfg.eval, keep_frames=keep,
+                              progress=progress)
+
+    summary = summarize_records(records)
+    _write_outputs(out, cfg, eset, records, summary, label, run, controller, facts)
+    return out
+
+
+def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[str, Any]],
+                   summary: dict[str, dict[str, Any]], label: str, run: Path | None,
+                   controller: str | None, facts: dict[str, Any]) -> None:
+    episodes_dr = any(e.dr is not None for e in eset.episodes)
+    frames_dir, examples_dir = out / "frames", out / "examples"
+    by_id = {e.id: e for e in eset.episodes}
+    for r in records:
+        if r["frames"] is None:
+            continue
+        with atomic_write(frames_dir / f"{r['goal']}.npy") as f:
+            np.save(f, r["frames"])
+        episode = by_id[r["id"]]
+        save_png(strip(r["frames"], r["actions"], eset.sim, episode.goal_image, size=96),
+                 examples_dir / f"{r['goal']}.png")
+    results = {
+        "format": RESULTS_FORMAT, "label": label,
+        "kind": "model" if run is not None else "controller",
+        "method": facts["method"], "controller": controller,
+        "run": str(Path(run).resolve()) if run is not None else None,
+        "checkpoint": facts["checkpoint"],
+        "episodes_digest": eset.digest, "episodes_file": str((out / "episodes.json").resolve()),
+        "dr": {"episodes_under_dr": episodes_dr, "model_trained_with_dr": facts["trained_with_dr"],
+               "test_split_dr": eset.meta.get("test_split_dr")},
+        "config": {"plan": to_dict(cfg.plan), "eval": to_dict(cfg.eval),
+                   "sim": to_dict(eset.sim)},
+        "summary": summary,
+        "frames": {r["goal"]: f"frames/{r['goal']}.npy" for r in records
+                   if r["frames"] is not None},
+        "episodes": [{k: v for k, v in r.items() if k != "frames"} for r in records],
+    }
+    write_json(out / "results.json", results)
+    n_actions = max(len(r["errors"]) for r in records)
+    _write_csv(out / "episodes.csv",
+               ["id", "goal", "index", "final_error", "iou", "xor", "seconds",
+                *[f"error_{t}" for t in range(n_actions)]],
+               [[r["id"], r["goal"], r["index"], f"{r['final_error']:.6f}", f"{r['iou']:.6f}",
+                 r["xor"], f"{r['seconds']:.3f}", *[f"{e:.6f}" for e in r["errors"]]]
+                for r in records])
+    _write_csv(out / "summary.csv",
+               ["goal", "n", "mean", "se", "ci95", "low", "high", "start_mean", "iou_mean",
+                "xor_mean"],
+               [[g, s["n"], *(f"{s[k]:.6f}" for k in ("mean", "se", "ci95", "low", "high",
+                                                      "start_mean", "iou_mean", "xor_mean"))]
+                for g, s in summary.items()])
+    table = markdown_table({label: {g: load_summary(s) for g, s in summary.items()}},
+                           goals=[g for g in cfg_goal_order(summary)])
+    with atomic_write(out / "table.md", "w") as f:
+        f.write(f"# {label}\n\n{table}")
+    curves_by_goal(error_curves(records), out / "curves.png",
+                   title=f"{label}: geom error vs action (mean, 95% CI)")
+
+
+def cfg_goal_order(summary: dict[str, Any]) -> list[str]:
+    """Goals in the paper's column order first, then any others."""
+    from ropelab.eval.tables import PAPER_GOALS
+
+    return [g for g in PAPER_GOALS if g in summary] + [g for g in summary if g not in PAPER_GOALS]
+
+
+def load_summary(d: dict[str, Any]) -> stats.Summary:
+    """A Summary from its dict in results.json."""
+    return stats.Summary(**{k: d[k] for k in ("n", "mean", "se", "ci95", "low", "high")})
+
+
+def load_results(out: Path) -> dict[str, Any]:
+    """An evaluation's results.json; UserError if `out` has none."""
+    path = Path(out) / "results.json"
+    if not path.is_file():
+        raise UserError(f"{out} has no results.json: run `ropelab eval --out {out}` first")
+    d = read_json(path)
+    if d.get("format") != RESULTS_FORMAT:
+        raise UserError(f"{path} is not a {RESULTS_FORMAT} file")
+    return d

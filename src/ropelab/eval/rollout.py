@@ -1,0 +1,137 @@
+"""Run one controller on an episode list, episodes in parallel worker processes.
+
+Each worker (started with "spawn": no forked MuJoCo/GL or torch state) builds its world and its
+controller once (a learned model is loaded once per worker, with one torch thread, since the
+workers already occupy the cores) and then runs whole episodes. `workers` 1 runs in this
+process. Results do not depend on the worker count: an episode's actions come from its own
+rng (`make_rng(episode.seed)`) and its world is restored from the saved state and DR params.
+
+Per episode the record holds the geom error after every action 0..A (0 = the start), the
+executed actions, the final link positions, the final mask IoU and XOR against the goal image,
+and, for the episodes in `keep_frames`, every frame (uint8 (A+1, H, W, 3)) for figures.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import sys
+import time
+from collections.abc import Collection
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from ropelab.config import EvalConfig, PlanConfig, SimConfig
+from ropelab.eval.episodes import Episode, EpisodeSet
+from ropelab.eval.metrics import geom_error, mask_iou, mask_xor
+from ropelab.plan.controllers import Controller, build_controller
+from ropelab.sim.world import RopeWorld
+from ropelab.utils.device import resolve_device
+from ropelab.utils.seeding import make_rng
+
+
+@dataclass(frozen=True)
+class RolloutSpec:
+    """Everything a worker needs to build its controller and world (picklable)."""
+
+    controller: str  # "random" | "noop" | "oracle" | a run directory
+    plan: PlanConfig
+    eval: EvalConfig
+    sim: SimConfig
+    device: str = "cpu"  # a resolve_device name, for a learned model
+
+
+def run_episode(controller: Controller, world: RopeWorld, episode: Episode, actions: int,
+                keep_frames: bool = False) -> dict[str, Any]:
+    """Run `actions` steps of `controller` on `episode` in `world`; return its record."""
+    t0 = time.perf_counter()
+    world.apply_dr(episode.dr)
+    world.set_state(episode.start_state)
+    controller.reset(episode, world)
+    rng = make_rng(episode.seed)
+    image = world.render()
+    frames = [image] if keep_frames else None
+    errors = [geom_error(world.links(), episode.goal_links)]
+    executed = []
+    for _ in range(actions):
+        action = np.asarray(controller.act(world, image, rng), dtype=np.float32)
+        world.step(action)
+        image = world.render()
+        errors.append(geom_error(world.links(), episode.goal_links))
+        executed.append(action.tolist())
+        if frames is not None:
+            frames.append(image)
+    return {"id": episode.id, "goal": episode.goal, "index": episode.index,
+            "errors": [float(e) for e in errors], "final_error": float(errors[-1]),
+            "iou": float(mask_iou(image, episode.goal_image)),
+            "xor": int(mask_xor(image, episode.goal_image)), "actions": executed,
+            "final_links": world.links().tolist(),
+            "seconds": time.perf_counter() - t0,
+            "frames": np.stack(frames) if frames is not None else None}
+
+
+def _build(spec: RolloutSpec) -> tuple[Controller, RopeWorld]:
+    controller = build_controller(spec.controller, spec.plan, spec.eval,
+                                  resolve_device(spec.device))
+    return controller, RopeWorld(spec.sim)
+
+
+_WORKER: dict[str, Any] = {}  # per worker process: its controller, world and settings
+
+
+def _init_worker(spec: RolloutSpec) -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    _WORKER["controller"], _WORKER["world"] = _build(spec)
+    _WORKER["actions"] = spec.plan.actions
+
+
+def _work(job: tuple[Episode, bool]) -> dict[str, Any]:
+    episode, keep = job
+    return run_episode(_WORKER["controller"], _WORKER["world"], episode, _WORKER["actions"],
+                       keep)
+
+
+def worker_count(requested: int, jobs: int) -> int:
+    """0 = all cores; never more workers than episodes."""
+    n = requested if requested > 0 else (os.cpu_count() or 1)
+    return max(1, min(n, jobs))
+
+
+def rollout(controller: str | Path, eset: EpisodeSet, plan: PlanConfig, eval_cfg: EvalConfig,
+            device: str = "cpu", keep_frames: Collection[str] = (),
+            progress: bool = True) -> list[dict[str, Any]]:
+    """Records of `controller` on every episode of `eset`, in the list's order.
+
+    keep_frames: ids of the episodes whose frames to keep. workers: `eval_cfg.workers`.
+    """
+    spec = RolloutSpec(str(controller), plan, eval_cfg, eset.sim, device)
+    jobs = [(e, e.id in keep_frames) for e in eset.episodes]
+    n_workers = worker_count(eval_cfg.workers, len(jobs))
+    label = Path(str(controller)).name
+    bar = tqdm(total=len(jobs), desc=f"eval {label}", unit="ep", file=sys.stderr,
+               disable=not progress, dynamic_ncols=True)
+    records = []
+    try:
+        if n_workers == 1:
+            ctrl, world = _build(spec)
+            try:
+                for episode, keep in jobs:
+                    records.append(run_episode(ctrl, world, episode, plan.actions, keep))
+                    bar.update()
+            finally:
+                world.close()
+        else:
+            ctx = mp.get_context("spawn")
+            with ctx.Pool(n_workers, initializer=_init_worker, initargs=(spec,)) as pool:
+                for rec in pool.imap(_work, jobs, chunksize=1):
+                    records.append(rec)
+                    bar.update()
+    finally:
+        bar.close()
+    return records

@@ -1,0 +1,77 @@
+"""Summary statistics for paired evaluations, with numpy alone (scipy is not a dependency).
+
+The 95% confidence intervals use Student's t. Its 0.975 quantile comes from an exact table for
+1..30 degrees of freedom (standard values, e.g. NIST/SEMATECH e-Handbook table 1.4.2.7) and, above
+30, from the Cornish-Fisher expansion of t in powers of 1/df around the normal quantile
+(Abramowitz & Stegun 26.7.5), which is within 1e-4 of the exact value there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+Z975 = 1.959963984540054  # standard normal 0.975 quantile
+
+# t_{0.975, df} for df = 1..30
+T975_TABLE = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+              2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
+              2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def t975(df: int) -> float:
+    """The 0.975 quantile of Student's t with `df` degrees of freedom (df >= 1)."""
+    if df < 1:
+        raise ValueError(f"t quantile needs df >= 1, got {df}")
+    if df <= len(T975_TABLE):
+        return T975_TABLE[df - 1]
+    z = Z975
+    return (z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+            + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * df**3))
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Mean with its standard error and 95% t confidence interval over n values."""
+
+    n: int
+    mean: float
+    se: float  # standard error of the mean (sample std with ddof=1, over sqrt(n))
+    ci95: float  # half-width of the 95% interval: t_{0.975, n-1} * se
+    low: float
+    high: float
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def summarize(values: Sequence[float] | np.ndarray) -> Summary:
+    """Mean, standard error and 95% CI; n < 2 gives nan for the spread (no interval exists)."""
+    x = np.asarray(values, dtype=float)
+    n = int(x.size)
+    if n == 0:
+        nan = float("nan")
+        return Summary(0, nan, nan, nan, nan, nan)
+    mean = float(x.mean())
+    if n < 2:
+        nan = float("nan")
+        return Summary(n, mean, nan, nan, nan, nan)
+    se = float(x.std(ddof=1) / math.sqrt(n))
+    half = t975(n - 1) * se
+    return Summary(n, mean, se, half, mean - half, mean + half)
+
+
+def paired_difference(a: Mapping[str, float], b: Mapping[str, float]) -> Summary:
+    """Summary of a[k] - b[k] over the keys (episode ids) both share.
+
+    Pairing removes the episode-to-episode variation both methods see, so the interval is the
+    one that says whether a differs from b on these episodes. Raises ValueError without shared
+    keys (the two results were not run on the same episode list).
+    """
+    keys = [k for k in a if k in b]
+    if not keys:
+        raise ValueError("no shared episodes: the two results are not paired")
+    return summarize([a[k] - b[k] for k in keys])

@@ -1,0 +1,82 @@
+"""Markdown tables in the paper's layout: rows = methods, columns 90°, 0°, 135°, 45°, random.
+
+Cells are "mean ± half-width of the 95% CI" of the final geom error; when the paper's numbers
+are passed in, each cell also shows the paper's value in parentheses, so a reader compares
+orderings between methods (our simulator is not the paper's; absolute values differ).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+from ropelab.eval.stats import Summary
+
+PAPER_GOALS = ("90", "0", "135", "45", "random")  # the paper's column order (Tables 1-3)
+
+
+def goal_label(goal: str) -> str:
+    """Column header for a goal name: "90" -> "90°", "random" stays."""
+    return f"{goal}°" if goal.isdigit() else goal
+
+
+def format_cell(s: Summary | None, digits: int = 2) -> str:
+    """"1.07 ± 0.12"; a single episode has no interval; a missing goal is "–"."""
+    if s is None or s.n == 0:
+        return "–"
+    if math.isnan(s.ci95):
+        return f"{s.mean:.{digits}f}"
+    return f"{s.mean:.{digits}f} ± {s.ci95:.{digits}f}"
+
+
+def markdown_table(rows: Mapping[str, Mapping[str, Summary]],
+                   paper: Mapping[str, Mapping[str, float]] | None = None,
+                   goals: Sequence[str] = PAPER_GOALS, digits: int = 2,
+                   show_n: bool = True) -> str:
+    """A Markdown table: one row per entry of `rows` (label -> goal -> Summary), in order.
+
+    `paper` maps the same labels to the paper's value per goal; labels it lacks get no
+    parenthesis. `show_n` appends the episode count per goal (taken from the first row).
+    """
+    header = "| method | " + " | ".join(goal_label(g) for g in goals) + " |"
+    lines = [header, "|---|" + "---|" * len(goals)]
+    for label, per_goal in rows.items():
+        cells = []
+        for g in goals:
+            cell = format_cell(per_goal.get(g), digits)
+            ref = (paper or {}).get(label, {}).get(g)
+            if ref is not None:
+                cell += f" ({ref:.{digits}f})"
+            cells.append(cell)
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    if show_n and rows:
+        first = next(iter(rows.values()))
+        counts = ", ".join(f"{goal_label(g)} {first[g].n}" for g in goals if g in first)
+        text += f"\nGeom error after the last action (lower is better), mean ± 95% CI " \
+                f"(t); episodes per goal: {counts}."
+        if paper:
+            text += " Parentheses: the paper's value."
+        text += "\n"
+    return text
+
+
+def paired_table(diffs: Mapping[str, Mapping[str, Summary]],
+                 goals: Sequence[str] = PAPER_GOALS, digits: int = 2) -> str:
+    """Paired differences (label "A − B" -> goal -> Summary) with a verdict per cell.
+
+    A cell is bold when its 95% interval excludes 0 (the difference is resolved on these
+    episodes).
+    """
+    header = "| difference | " + " | ".join(goal_label(g) for g in goals) + " |"
+    lines = [header, "|---|" + "---|" * len(goals)]
+    for label, per_goal in diffs.items():
+        cells = []
+        for g in goals:
+            s = per_goal.get(g)
+            cell = format_cell(s, digits)
+            if s is not None and s.n > 1 and (s.low > 0 or s.high < 0):
+                cell = f"**{cell}**"
+            cells.append(cell)
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

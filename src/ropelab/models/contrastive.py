@@ -1,0 +1,135 @@
+"""Contrastive forward models (PAPER.md items 3-5): `ours` (ResNet encoder) and `cfm` (CFM's).
+
+An encoder g and a latent forward model f are trained jointly with InfoNCE: the prediction
+z_pred = f(g(o_t), a_t) must be nearer (in squared L2) to its own z_{t+1} = g(o_{t+1}) than to the
+batch's other latents. Negatives (`ModelConfig.negatives`):
+- "current" (CFM's train_cfm.py): the current encodings z_t of the OTHER samples of the batch;
+  the sample's own z_t is excluded (it is not a wrong answer for a small action).
+- "next": the other samples' next encodings z_{t+1}.
+Under DDP the candidates are gathered from every rank with gradients
+(`utils.distributed.gather_with_grad`), so batch 128 on each of W ranks still gives 128 W - 1
+negatives per row instead of silently shrinking to the local 127.
+
+`encode_once` (ModelConfig): the model reads "sequence" batches (obs (B, T+1, ...), action
+(B, T, 4)) and encodes every distinct frame once: B (T+1) encoder passes make B T transitions,
+instead of 2 B T passes for B T separate transitions. `data_kind` is a ClassVar on WorldModel, so
+this class sets the instance attribute `self.data_kind = "sequence"` when encode_once is on; the
+trainer reads `model.data_kind` and `model.sequence_length()` (ModelConfig.sequence_length) to
+pick its data set view. Here consecutive frames of a trajectory are in one batch, so the candidate
+set contains copies of a row's own frames: a candidate is dropped for a row when it is that row's
+own current frame or its positive frame (matched by frame identity, not by value), so that the
+positive never competes with itself. Rows therefore have B T - 2 or B T - 1 negatives.
+
+Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = squared L2 in latent.
+The loss is computed in float32 whatever the autocast: encoders end in a float32 linear layer,
+and the (tiny) forward model runs with autocast off.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from ropelab.config import ModelConfig
+from ropelab.models.base import WorldModel, obs_to_float
+from ropelab.models.dynamics import DYNAMICS, build_dynamics
+from ropelab.models.encoders import ENCODERS, build_encoder
+from ropelab.models.losses import info_nce_with_accuracy
+from ropelab.models.registry import register
+from ropelab.utils import distributed
+from ropelab.utils.errors import UserError
+
+ACTION_DIM = 4  # (u, v, dx, dy): docs/architecture.md
+NEGATIVES = ("current", "next")
+
+# (z_t, z_next, action, frame id of o_t, frame id of o_{t+1}, frames per rank) for the loss
+_Encoded = tuple[Tensor, Tensor, Tensor, Tensor, Tensor, int]
+
+
+class ContrastiveModel(WorldModel):
+    """Encoder + latent forward model trained by InfoNCE; see the module docstring."""
+
+    default_encoder = "resnet"  # subclasses choose theirs; ModelConfig.encoder overrides it
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__(cfg)
+        encoder = cfg.encoder or self.default_encoder
+        if encoder not in ENCODERS:
+            raise UserError(f"unknown encoder {encoder!r}: use one of {', '.join(ENCODERS)}")
+        if cfg.dynamics not in DYNAMICS:
+            raise UserError(f"unknown dynamics {cfg.dynamics!r}: use one of {', '.join(DYNAMICS)}")
+        if cfg.negatives not in NEGATIVES:
+            raise UserError(f"unknown negatives {cfg.negatives!r}: use current or next")
+        self.encoder = build_encoder(encoder, cfg.z_dim)
+        self.dynamics = build_dynamics(cfg.dynamics, cfg.z_dim, ACTION_DIM, cfg.hidden)
+        if cfg.encode_once:
+            self.data_kind = "sequence"  # instance attribute shadows the ClassVar (see above)
+
+    # ---- planner interface ------------------------------------------------------------
+    def encode(self, obs_uint8: Tensor) -> Tensor:
+        """(B, 64, 64, 3) uint8 -> (B, z_dim) float32."""
+        return self.encoder(obs_to_float(obs_uint8))
+
+    def predict(self, latent: Tensor, action: Tensor) -> Tensor:
+        """(B, z_dim), (B, 4) -> (B, z_dim), in float32 with autocast off."""
+        with torch.autocast(latent.device.type, enabled=False):
+            return self.dynamics(latent.float(), action.float())
+
+    def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
+        """Squared L2 between latents (B, D) and a goal (1, D) or (B, D) -> (B,)."""
+        return (latent.float() - goal.float()).pow(2).sum(-1)
+
+    # ---- training ---------------------------------------------------------------------
+    def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
+        """InfoNCE over in-batch (and cross-rank) negatives; metrics {"accuracy": ...}."""
+        if self.data_kind == "sequence":
+            z_t, z_next, action, frame_t, frame_next, n_frames = self._encode_sequence(batch)
+        else:
+            z_t, z_next, action, frame_t, frame_next, n_frames = self._encode_transitions(batch)
+        z_pred = self.predict(z_t, action)
+        if self.cfg.negatives == "current":
+            cand, cand_frame = z_t, frame_t
+        else:
+            cand, cand_frame = z_next, frame_next
+        # Candidates from every rank (identity without DDP). Frame ids are unique within a
+        # rank; offset by rank * n_frames they are unique across ranks too.
+        n_local = cand.shape[0]
+        cand = distributed.gather_with_grad(cand)
+        ranks = torch.arange(cand.shape[0] // n_local, device=cand.device)
+        cand_frame = (ranks[:, None] * n_frames + cand_frame[None, :]).flatten()
+        own = distributed.rank() * n_frames
+        mask = ((cand_frame[None, :] != (frame_t + own)[:, None])
+                & (cand_frame[None, :] != (frame_next + own)[:, None]))  # (rows, candidates)
+        loss, accuracy = info_nce_with_accuracy(z_pred, z_next, cand, mask)
+        return loss, {"accuracy": accuracy.item()}
+
+    def _encode_transitions(self, batch: dict[str, Tensor]) -> _Encoded:
+        """One encoder call on [obs; next_obs]; frame ids: current i, next B + i."""
+        obs, next_obs = batch["obs"], batch["next_obs"]
+        B = obs.shape[0]
+        z = self.encode(torch.cat((obs, next_obs), dim=0))
+        ids = torch.arange(2 * B, device=z.device)
+        return z[:B], z[B:], batch["action"], ids[:B], ids[B:], 2 * B
+
+    def _encode_sequence(self, batch: dict[str, Tensor]) -> _Encoded:
+        """Each of the B (T+1) frames encoded once -> B T transitions; frame id b (T+1) + t."""
+        obs, action = batch["obs"], batch["action"]
+        B, T1 = obs.shape[:2]
+        z = self.encode(obs.flatten(0, 1)).view(B, T1, -1)
+        ids = torch.arange(B * T1, device=z.device).view(B, T1)
+        return (z[:, :-1].flatten(0, 1), z[:, 1:].flatten(0, 1), action.flatten(0, 1),
+                ids[:, :-1].flatten(), ids[:, 1:].flatten(), B * T1)
+
+
+@register("ours")
+class OursModel(ContrastiveModel):
+    """The paper's method: ResNet encoder (encoders.ResNetEncoder) + contrastive loss."""
+
+    default_encoder = "resnet"
+
+
+@register("cfm")
+class CFMModel(ContrastiveModel):
+    """CFM (Yan et al. 2020): six-conv encoder (encoders.CFMEncoder) + the same loss."""
+
+    default_encoder = "cfm"

@@ -1,0 +1,94 @@
+"""Model-predictive control over a WorldModel: the paper's one-step planner, and horizons.
+
+Per step (paper §item 7, CFM's planner): sample K candidate actions on the rope, predict each
+next latent from the current one, execute the candidate whose prediction is nearest the goal
+latent. The current image is encoded once and the latent expanded to K rows, so all K
+candidates go through ONE batched `predict` + `distance` call (CFM's reference loops over the
+candidates one at a time; `score_sequential` keeps that loop as the reference for tests and
+bench/bench_plan.py). The goal is encoded once per episode (`set_goal`).
+
+Horizon H > 1 (beyond the paper): sequences of H actions are rolled through `predict` H times
+(still one batched call per step) and scored by the distance of the LAST predicted latent to the
+goal; the first action of the best sequence is executed (receding horizon). Optimizers:
+"random" shooting (K sequences), or "cem" (cem_iterations rounds, keeping cem_elites; see
+plan.samplers.refit_sequences). Picks for later actions are drawn on the current rope mask.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ropelab.config import PlanConfig
+from ropelab.models.base import WorldModel
+from ropelab.plan.samplers import refit_sequences, sample_sequences
+from ropelab.utils.errors import UserError
+
+OPTIMIZERS = ("random", "cem")
+
+
+class MPCPlanner:
+    """Plans with `model` (put in eval mode, on `device`) under `plan`'s settings."""
+
+    def __init__(self, model: WorldModel, plan: PlanConfig, device: torch.device) -> None:
+        if plan.candidates < 1 or plan.horizon < 1:
+            raise UserError("plan.candidates and plan.horizon must be >= 1")
+        if plan.horizon > 1 and plan.optimizer not in OPTIMIZERS:
+            raise UserError(f"unknown plan.optimizer {plan.optimizer!r}; use random or cem")
+        if plan.optimizer == "cem" and not 1 <= plan.cem_elites <= plan.candidates:
+            raise UserError("plan.cem_elites must be between 1 and plan.candidates")
+        self.model = model.to(device).eval()
+        self.plan = plan
+        self.device = device
+        self.goal: Tensor | None = None
+
+    # ---- model calls ---------------------------------------------------------------------
+    def encode(self, image: np.ndarray) -> Tensor:
+        """(H, W, 3) uint8 image -> latent (1, ...)."""
+        with torch.inference_mode():
+            obs = torch.from_numpy(np.array(image, dtype=np.uint8)[None]).to(self.device)
+            return self.model.encode(obs)
+
+    def set_goal(self, goal_image: np.ndarray) -> None:
+        """Encode the goal image once; every later `act` plans toward it."""
+        self.goal = self.encode(goal_image)
+
+    def score(self, latent: Tensor, actions: np.ndarray) -> np.ndarray:
+        """Costs (K,) of candidate actions (K, 4) or sequences (K, H, 4) from `latent` (1, ...).
+
+        One batched `predict` per step of the horizon and one `distance` call in all.
+        """
+        if self.goal is None:
+            raise RuntimeError("MPCPlanner.set_goal must be called before planning")
+        seq = actions[:, None] if actions.ndim == 2 else actions  # (K, H, 4)
+        with torch.inference_mode():
+            a = torch.from_numpy(np.ascontiguousarray(seq, dtype=np.float32)).to(self.device)
+            k = a.shape[0]
+            z = latent.expand(k, *latent.shape[1:]).contiguous()  # (K, ...) same latent
+            for h in range(a.shape[1]):
+                z = self.model.predict(z, a[:, h])
+            return self.model.distance(z, self.goal).float().cpu().numpy()
+
+    def score_sequential(self, latent: Tensor, actions: np.ndarray) -> np.ndarray:
+        """The same costs as `score`, one candidate at a time (CFM's way): a reference only."""
+        return np.concatenate([self.score(latent, actions[i:i + 1])
+                               for i in range(actions.shape[0])])
+
+    # ---- planning ------------------------------------------------------------------------
+    def plan_sequence(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The best (H, 4) action sequence from `image` under the model."""
+        p = self.plan
+        latent = self.encode(image)
+        seqs = sample_sequences(image, rng, p.candidates, p.horizon)
+        costs = self.score(latent, seqs)
+        if p.horizon > 1 and p.optimizer == "cem":
+            for _ in range(p.cem_iterations):
+                elites = seqs[np.argsort(costs, kind="stable")[:p.cem_elites]]
+                seqs = refit_sequences(elites, rng, p.candidates)
+                costs = self.score(latent, seqs)
+        return seqs[int(np.argmin(costs))]
+
+    def act(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The (4,) float32 action to execute now (the first of the best sequence)."""
+        return self.plan_sequence(image, rng)[0].astype(np.float32)

@@ -1,0 +1,56 @@
+"""Goal configurations: the straight rope at 0, 45, 90 and 135 degrees (PAPER.md, CFM).
+
+A goal is the rope laid straight through the table centre at the given angle (from image
+right, counter-clockwise as seen in the image), at rest, without domain randomization; it
+carries the link positions, the 64x64 image and the physics state. "random" goals come from
+held-out trajectories and are drawn by `ropelab.eval.episodes`, not here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import json
+
+import numpy as np
+
+from ropelab.config import SimConfig, to_dict
+from ropelab.utils.errors import UserError
+
+GOAL_ANGLES_DEG = {"0": 0.0, "45": 45.0, "90": 90.0, "135": 135.0}
+_CACHE: dict[tuple[str, str], "Goal"] = {}  # (name, SimConfig as JSON) -> Goal
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A goal: name, links (n_links, 2) metres, image uint8 (H, W, 3), physics state."""
+
+    name: str
+    links: np.ndarray
+    image: np.ndarray
+    state: np.ndarray
+
+
+def goal(name: str, sim: SimConfig | None = None) -> Goal:
+    """The straight-rope goal "0", "45", "90" or "135" (arrays are read-only, cached)."""
+    if name not in GOAL_ANGLES_DEG:
+        raise UserError(f"unknown goal {name!r}; known: {', '.join(GOAL_ANGLES_DEG)} "
+                        "(random goals come from held-out trajectories)")
+    sim = sim if sim is not None else SimConfig()
+    key = (name, json.dumps(to_dict(sim), sort_keys=True))
+    if key not in _CACHE:
+        _CACHE[key] = _make_goal(name, sim)
+    return _CACHE[key]
+
+
+def _make_goal(name: str, sim: SimConfig) -> Goal:
+    from ropelab.sim.world import RopeWorld  # late: world imports the renderer
+
+    world = RopeWorld(sim)
+    try:
+        world.set_links_straight(GOAL_ANGLES_DEG[name])
+        arrays = world.links(), world.render(), world.get_state()
+    finally:
+        world.close()
+    for a in arrays:
+        a.setflags(write=False)
+    return Goal(name, *arrays)

@@ -1,0 +1,162 @@
+"""`RopeWorld`: the MuJoCo rope with resets, pick-and-drag steps, state and rendering.
+
+All randomness comes from the `numpy.random.Generator` passed to `reset` (initial shape and,
+when enabled, the domain-randomization draw), so a world is a pure function of its seed.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ropelab.sim import render  # noqa: F401  (first: picks the GL backend before mujoco loads)
+
+import mujoco
+import numpy as np
+
+from ropelab.config import RandomizationConfig, SimConfig
+from ropelab.sim import actions, randomize, scene
+
+# Physics state: MuJoCo's full physics (qpos, qvel, act, time) plus the solver warm start, so
+# that a restored state continues bit-for-bit like the original (the warm start changes the
+# constraint solver's iterates).
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART
+# A reset shape counts as "in view" if every link centre lies this far inside the walls
+# (a link pressed against a wall has its centre exactly one radius inside).
+_IN_VIEW_MARGIN_M = 1e-3
+_MAX_RESET_DRAWS = 20  # re-draw the reset forces at most this often (then keep the last)
+_MAX_HEIGHT_FACTOR = 3.0  # a link centre above this many radii has left the table plane
+
+
+class RopeWorld:
+    """The rope world of PAPER.md item 1 (CFM's rope_dr scene), headless.
+
+    `RopeWorld(sim, randomization)` builds the model once; `reset(rng)` draws a new initial
+    shape (and DR parameters unless `randomization` is None), `step(action)` executes one drag.
+    """
+
+    def __init__(self, sim: SimConfig | None = None,
+                 randomization: RandomizationConfig | None = None) -> None:
+        self.sim = sim if sim is not None else SimConfig()
+        self.randomization = randomization
+        self.model = scene.build_model(self.sim)
+        self.base_model = scene.build_model(self.sim)  # untouched copy: DR draws are relative
+        self.data = mujoco.MjData(self.model)
+        self.link_body_ids = np.array(
+            [self.model.body(f"B{i}").id for i in range(self.sim.n_links)], dtype=np.int64)
+        self._cam_id = self.model.camera("top").id
+        self._dr: dict | None = None
+        self._renderers: dict[int, render.SceneRenderer] = {}
+        mujoco.mj_forward(self.model, self.data)
+
+    # -- episodes -------------------------------------------------------------------------
+    def reset(self, rng: np.random.Generator) -> None:
+        """Draw DR (if enabled) and a random initial shape (CFM: random pushes, then settle).
+
+        CFM pushes links `reset_force_links` with planar forces U(-f, f) for
+        `reset_force_steps` steps, then lets the rope settle for `reset_settle_steps`. If the
+        result leaves the view (a link beyond the walls or off the table plane: possible only
+        through a solver blow-up, since the walls hold the rope) the forces are re-drawn from
+        the same generator, starting again from the straight rope.
+        """
+        if self.randomization is not None:
+            self.apply_dr(randomize.draw_dr(self.randomization, rng, self.sim.n_links))
+        else:
+            self.apply_dr(None)
+        sim = self.sim
+        bodies = self.link_body_ids[list(sim.reset_force_links)]
+        for _ in range(_MAX_RESET_DRAWS):
+            mujoco.mj_resetData(self.model, self.data)
+            forces = rng.uniform(-sim.reset_force_n, sim.reset_force_n, size=(len(bodies), 2))
+            self.data.xfrc_applied[bodies, :2] = forces
+            for _ in range(sim.reset_force_steps):
+                mujoco.mj_step(self.model, self.data)
+            self.data.xfrc_applied[:] = 0.0
+            for _ in range(sim.reset_settle_steps):
+                mujoco.mj_step(self.model, self.data)
+            mujoco.mj_forward(self.model, self.data)
+            if self.in_view():
+                break
+
+    def in_view(self) -> bool:
+        """Every link inside the walls, on the table plane, and the state finite."""
+        xyz = self.data.xpos[self.link_body_ids]
+        inside = np.all(np.abs(xyz[:, :2]) <= self.sim.table_half_m - _IN_VIEW_MARGIN_M)
+        low = np.all(xyz[:, 2] <= _MAX_HEIGHT_FACTOR * self.sim.link_radius_m)
+        return bool(inside and low and np.all(np.isfinite(self.data.qpos)))
+
+    def step(self, action: np.ndarray) -> dict:
+        """Execute one pick-and-drag (see `actions.execute_drag`); info: link, physics_steps."""
+        action = np.asarray(action, dtype=np.float64).reshape(4)
+        mujoco.mj_kinematics(self.model, self.data)
+        link, steps = actions.execute_drag(self.model, self.data, self.sim, action,
+                                           self.link_body_ids, self.camera_position())
+        mujoco.mj_forward(self.model, self.data)
+        return {"link": link, "physics_steps": steps}
+
+    # -- observation and state --------------------------------------------------------------
+    def links(self) -> np.ndarray:
+        """(n_links, 2) float64 world x, y of the link centres in metres."""
+        return self.data.xpos[self.link_body_ids, :2].copy()
+
+    def links_xyz(self) -> np.ndarray:
+        """(n_links, 3) link centres in metres (z shows sinking or hopping)."""
+        return self.data.xpos[self.link_body_ids].copy()
+
+    def camera_position(self) -> np.ndarray:
+        """The camera's actual position (DR may jitter it), metres."""
+        return self.model.cam_pos[self._cam_id].copy()
+
+    def get_state(self) -> np.ndarray:
+        """float64 1-D physics state (see STATE_SPEC); `set_state` restores it exactly."""
+        size = mujoco.mj_stateSize(self.model, STATE_SPEC)
+        state = np.empty(size, dtype=np.float64)
+        mujoco.mj_getState(self.model, self.data, state, STATE_SPEC)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state from `get_state` (same model); forces are cleared."""
+        state = np.asarray(state, dtype=np.float64)
+        size = mujoco.mj_stateSize(self.model, STATE_SPEC)
+        if state.shape != (size,):
+            raise ValueError(f"state has shape {state.shape}, this world expects ({size},)")
+        self.data.xfrc_applied[:] = 0.0
+        mujoco.mj_setState(self.model, self.data, state, STATE_SPEC)
+        mujoco.mj_forward(self.model, self.data)
+
+    def render(self, size: int | None = None) -> np.ndarray:
+        """uint8 (size, size, 3) RGB from the top camera (default: SimConfig.image_size)."""
+        size = self.sim.image_size if size is None else int(size)
+        if size not in self._renderers:
+            self._renderers[size] = render.SceneRenderer(self.model, size)
+        return self._renderers[size].render(self.data)
+
+    # -- domain randomization ----------------------------------------------------------------
+    def dr_params(self) -> dict | None:
+        """The current DR parameters (JSON-able), or None when the world is not randomized."""
+        return self._dr
+
+    def apply_dr(self, params: dict | None) -> None:
+        """Apply DR parameters (from `dr_params` or `randomize.draw_dr`); None restores."""
+        randomize.apply_dr(self.model, self.base_model, params)
+        self._dr = params
+        mujoco.mj_forward(self.model, self.data)
+
+    # -- goals -------------------------------------------------------------------------------
+    def set_links_straight(self, angle_deg: float, center: tuple[float, float] = (0.0, 0.0)
+                           ) -> None:
+        """Place the rope straight at `angle_deg` (from image right, counter-clockwise as seen
+        in the image, i.e. from world +x towards world +y) through `center`, at rest."""
+        mujoco.mj_resetData(self.model, self.data)
+        theta = math.radians(angle_deg)
+        rest = scene.link_rest_positions(self.sim)
+        self.data.qpos[0] = center[0] + rest[0, 0] * math.cos(theta)
+        self.data.qpos[1] = center[1] + rest[0, 0] * math.sin(theta)
+        self.data.qpos[2] = self.sim.link_radius_m
+        self.data.qpos[3:7] = [math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2)]
+        mujoco.mj_forward(self.model, self.data)
+
+    def close(self) -> None:
+        """Free the renderers' GL contexts."""
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()

@@ -1,0 +1,209 @@
+"""The study report: Tables 1-3 beside the paper, paired differences, Figure 5, curves, timings.
+
+Built from a study directory's saved files alone (stages.json, config.yaml, results/*/*/
+results.json, the runs' curves, the data sets), so `ropelab report STUDY` regenerates it and
+every number can be traced to its raw episodes. Writes STUDY/report.md and a self-contained
+STUDY/report.html (figures inlined as data URIs) that opens in any browser.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import re
+import shutil
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ropelab.config import PROFILE_DIR
+from ropelab.utils.errors import UserError
+from ropelab.utils.io import atomic_write, read_json
+
+# Row order of the paper's tables (baselines first, ours last), then the reference controllers.
+PAPER_ROWS = ("visual_forward", "autoencoder", "planet", "cfm", "ours")
+CONTROLLER_ROWS = ("random", "noop", "oracle")
+TABLES = {  # table -> (condition, rows it shows, paper file, title)
+    "table1": ("nodr", PAPER_ROWS + CONTROLLER_ROWS, "table1.yaml", "Table 1 — rope (no DR)"),
+    "table2": ("dr", PAPER_ROWS + CONTROLLER_ROWS, "table2.yaml",
+               "Table 2 — rope with domain randomization (trained on DR data, evaluated on DR "
+               "episodes)"),
+    "table3": ("nodr", ("cfm", "ours"), "table3.yaml",
+               "Table 3 — encoder ablation (six-conv CFM encoder vs ResNet, all else equal)"),
+}
+
+
+def paper_numbers(table_file: str) -> dict[str, dict[str, float]]:
+    """The paper's values of one table: method -> goal -> geom."""
+    spec = yaml.safe_load((PROFILE_DIR / table_file).read_text())
+    return {m: dict(zip(spec["columns"], vals)) for m, vals in spec["rows"].items()}
+
+
+def _results_dirs(study: Path, condition: str) -> dict[str, Path]:
+    """label -> results dir of one condition, in paper/controller row order."""
+    found: dict[str, Path] = {}
+    base = study / "results" / condition
+    for d in sorted(base.glob("*/results.json")) if base.is_dir() else []:
+        found[read_json(d)["label"]] = d.parent
+    order = [r for r in PAPER_ROWS + CONTROLLER_ROWS if r in found]
+    return {label: found[label] for label in order + sorted(set(found) - set(order))}
+
+
+def _table_section(study: Path, table: str, figures: Path) -> list[str]:
+    from ropelab.eval.report import compare
+    from ropelab.eval.tables import markdown_table, paired_table
+
+    condition, rows, paper_file, title = TABLES[table]
+    dirs = {k: v for k, v in _results_dirs(study, condition).items() if k in rows}
+    if not dirs:
+        return []
+    cmp = compare(dirs)
+    paper = paper_numbers(paper_file)
+    parts = [f"## {title}\n", markdown_table(cmp.summaries(), paper=paper)]
+    diffs = {}
+    for ref in ("noop", "oracle"):
+        if ref in cmp.results:
+            diffs.update({k: v for k, v in cmp.differences(ref).items()
+                          if k.split(" − ")[0] in PAPER_ROWS})
+    if "ours" in cmp.results and "cfm" in cmp.results:
+        diffs.update({k: v for k, v in cmp.differences("cfm").items() if k.startswith("ours")})
+    if diffs:
+        parts += ["\nPaired differences of the final geom error on the same episodes (row minus "
+                  "reference; negative = the row ends closer to the goal), mean ± 95% CI; **bold**: "
+                  "the interval excludes 0. `− noop`: does the model beat doing nothing? "
+                  "`− oracle`: how far is it from the greedy one-step bound?\n",
+                  paired_table(diffs)]
+    if table != "table3":
+        from ropelab.eval.report import write_comparison
+
+        out = figures / table
+        write_comparison(cmp, out, paper=paper, title=title)
+        parts.append(f"\n![geom error vs action]({out.relative_to(study)}/curves.png)\n")
+        if (out / "figure5.png").is_file():
+            parts.append(f"\n*Figure 5 ({condition}): every method toward the 90° goal, a frame "
+                         f"every 4 actions (rows: methods; last column: the goal).*\n\n"
+                         f"![Figure 5]({out.relative_to(study)}/figure5.png)\n")
+    return parts
+
+
+def _stages_section(study: Path) -> list[str]:
+    records = read_json(study / "stages.json")
+    total = sum(r["seconds"] for r in records.values())
+    lines = ["## Wall time of every stage\n", "| stage | seconds | machine | finished |",
+             "|---|---|---|---|"]
+    lines += [f"| {name} | {r['seconds']:.0f} | {r['machine']} | {r['finished']} |"
+              for name, r in records.items()]
+    lines.append(f"\nTotal: {total / 60:.1f} min.\n")
+    return lines
+
+
+def _data_section(study: Path, figures: Path) -> list[str]:
+    from ropelab.data.show import show
+
+    parts = ["## Data samples and goal images\n"]
+    for d in sorted((study / "data").glob("*-*")):
+        if not (d / "manifest.json").is_file():
+            continue
+        png = figures / f"samples-{d.name.split('-')[0]}.png"
+        if not png.is_file():
+            show(d, png, n=24, seed=0)
+        m = read_json(d / "manifest.json")
+        counts = m.get("counts", {})
+        parts.append(f"`{d.name}`: {counts}\n\n![samples]({png.relative_to(study)})\n")
+    return parts
+
+
+def _curves_section(study: Path, figures: Path) -> list[str]:
+    parts = ["## Training curves\n"]
+    for run in sorted((study / "runs").glob("*")):
+        src = run / "figures" / "curves.png"
+        if src.is_file():
+            dst = figures / "curves" / f"{run.name}.png"
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
+            parts.append(f"**{run.name}**\n\n![curves]({dst.relative_to(study)})\n")
+    return parts
+
+
+def write_report(study: Path) -> Path:
+    """Write STUDY/report.md and STUDY/report.html from the saved files; returns report.md."""
+    study = Path(study)
+    if not (study / "stages.json").is_file():
+        raise UserError(f"{study} is not a study directory (no stages.json)")
+    figures = study / "figures"
+    figures.mkdir(exist_ok=True)
+    cfg: dict[str, Any] = yaml.safe_load((study / "config.yaml").read_text())
+    parts = ["# ropelab study report\n",
+             "Final geom error (sum over the 25 links of the distance to the goal's links, the "
+             "smaller of the two rope orderings; metres; lower is better) after "
+             f"{cfg['plan']['actions']} actions, on identical episodes for every row. Our "
+             "simulator is not the paper's: compare the ordering of methods, not the absolute "
+             "values (in parentheses: the paper's).\n",
+             f"Profile: data {cfg['data']['trajectories']} x {cfg['data']['length']} "
+             f"(seed {cfg['data']['seed']}), {cfg['train']['epochs']} epochs, batch "
+             f"{cfg['train']['batch_size']}, K = {cfg['plan']['candidates']} candidates, "
+             f"{cfg['eval']['episodes']} episodes per goal (seed {cfg['eval']['seed']}), oracle "
+             f"K = {cfg['eval']['oracle_candidates']}.\n"]
+    for table in TABLES:
+        parts += _table_section(study, table, figures)
+    parts += _curves_section(study, figures)
+    parts += _data_section(study, figures)
+    parts += _stages_section(study)
+    text = "\n".join(parts)
+    md = study / "report.md"
+    with atomic_write(md, "w") as f:
+        f.write(text)
+    with atomic_write(study / "report.html", "w") as f:
+        f.write(markdown_to_html(text, study))
+    return md
+
+
+# ---- a small Markdown -> HTML converter (headings, tables, images, paragraphs, bold, code) ----
+_CSS = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
+        "color:#222}table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;"
+        "padding:4px 8px;text-align:right}td:first-child,th:first-child{text-align:left}"
+        "img{max-width:100%;border:1px solid #eee}code{background:#f4f4f4;padding:0 3px}")
+
+
+def _inline(text: str, root: Path) -> str:
+    def image(m: re.Match) -> str:
+        path = root / m.group(2)
+        if not path.is_file():
+            return html.escape(m.group(0))
+        data = base64.b64encode(path.read_bytes()).decode()
+        return f'<img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}">'
+
+    out = html.escape(text, quote=False)
+    out = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", image, out)
+    out = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", out)
+    out = re.sub(r"(?<!\w)\*(.+?)\*(?!\w)", r"<i>\1</i>", out)
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
+
+
+def markdown_to_html(text: str, root: Path) -> str:
+    """The report's Markdown as one self-contained HTML page (images inlined)."""
+    body: list[str] = []
+    lines = text.splitlines()
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        if line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            body.append(f"<h{level}>{_inline(line.lstrip('#').strip(), root)}</h{level}>")
+        elif line.startswith("|"):
+            rows = []
+            while i < len(lines) and lines[i].startswith("|"):
+                rows.append([c.strip() for c in lines[i].strip("|").split("|")])
+                i += 1
+            head, rest = rows[0], [r for r in rows[1:] if not set("".join(r)) <= set("-: ")]
+            body.append("<table><tr>" + "".join(f"<th>{_inline(c, root)}</th>" for c in head)
+                        + "</tr>" + "".join("<tr>" + "".join(f"<td>{_inline(c, root)}</td>"
+                                                             for c in r) + "</tr>" for r in rest)
+                        + "</table>")
+            continue
+        elif line.strip():
+            body.append(f"<p>{_inline(line, root)}</p>")
+        i += 1
+    return ("<!doctype html><html><head><meta charset='utf-8'><title>ropelab report</title>"
+            f"<style>{_CSS}</style></head><body>" + "\n".join(body) + "</body></html>\n")

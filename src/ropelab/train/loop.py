@@ -1,0 +1,421 @@
+"""The one trainer: every method trains here, through `WorldModel.loss` and nothing else.
+
+`train(cfg, data_dir, out, resume)` (the `ropelab train` verb) runs Adam with the paper's values
+(TrainConfig), a linear lr warm-up, gradient-norm clipping, a test-set pass every epoch, best and
+last checkpoints, metrics.csv, TensorBoard scalars and figures. See docs/training.md.
+
+Exact resume: a batch order is a pure function of (seed, epoch) (DistributedSampler.set_epoch),
+the lr a pure function of the step, and a checkpoint holds model, optimizer, epoch, step, the
+batch position inside an epoch and every RNG state; so training 2 epochs equals training 1,
+stopping, and resuming 1.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor
+from torch.utils.data import DataLoader, Dataset, DistributedSampler
+from tqdm import tqdm
+
+from ropelab.config import Config, TrainConfig
+from ropelab.models.base import WorldModel
+from ropelab.train import distributed, rundir
+from ropelab.train.checkpoint import checkpoint_path, load_checkpoint, save_checkpoint, \
+    set_rng_state
+from ropelab.train.curves import plot_curves, read_metrics_csv, write_metrics_csv
+from ropelab.utils.device import autocast, resolve_precision
+from ropelab.utils.errors import UserError
+from ropelab.utils.log import get_logger
+from ropelab.utils.seeding import child_seed, seed_everything
+
+log = get_logger(__name__)
+
+FIGURE_SAMPLES = 16  # test transitions in the fixed figure batch
+# child_seed keys: model init (same on every rank), per-rank RNG streams, DataLoader generator
+INIT_KEY, RANK_KEY, LOADER_KEY = 0, 1, 2
+
+
+def lr_at(step: int, tcfg: TrainConfig) -> float:
+    """Linear warm-up from lr / warmup_steps to lr over the first warmup_steps steps, then lr."""
+    if tcfg.warmup_steps <= 0:
+        return tcfg.lr
+    return tcfg.lr * min(1.0, (step + 1) / tcfg.warmup_steps)
+
+
+def build_model(cfg: Config, device: torch.device) -> WorldModel:
+    """The registered method, initialised from the training seed, on `device`."""
+    from ropelab.models.registry import build_method, method_names
+
+    names = method_names()
+    if cfg.model.method not in names:
+        raise UserError(f"unknown method {cfg.model.method!r}; use one of {', '.join(names)}")
+    torch.manual_seed(child_seed(cfg.train.seed, INIT_KEY))
+    model = build_method(cfg.model.method, cfg.model).to(device)
+    if cfg.train.channels_last:
+        model = model.to(memory_format=torch.channels_last)
+    return model
+
+
+def build_datasets(model: WorldModel, data_dir: Path) -> dict[str, Dataset]:
+    """The data set view the method asks for (`model.data_kind`), for both splits.
+
+    The views raise UserError for a directory that is not a data set, an empty split and
+    images of another size than the models take.
+    """
+    from ropelab.data.datasets import SequenceDataset, TransitionDataset
+
+    if model.data_kind == "transition":
+        views = {s: TransitionDataset(data_dir, s) for s in ("train", "test")}
+    elif model.data_kind == "sequence":
+        views = {s: SequenceDataset(data_dir, s, model.sequence_length())
+                 for s in ("train", "test")}
+    else:
+        raise ValueError(f"{type(model).__name__}.data_kind={model.data_kind!r}: "
+                         "expected 'transition' or 'sequence'")
+    return views
+
+
+def batch_indices(ds: Dataset, batch_size: int, info: distributed.DistInfo, *, epoch: int,
+                  seed: int, shuffle: bool) -> list[list[int]]:
+    """This rank's batches for `epoch`: a DistributedSampler permutation cut into batches.
+
+    Every rank gets the same number of equal-sized batches (the sampler pads), which the
+    cross-rank gather of negatives needs. Training drops a last partial batch when there is a
+    full one (fewer negatives would make that step's loss incomparable).
+    """
+    sampler = DistributedSampler(ds, num_replicas=info.world_size, rank=info.rank,
+                                 shuffle=shuffle, seed=seed)
+    sampler.set_epoch(epoch)
+    idx = list(sampler)
+    batches = [idx[i:i + batch_size] for i in range(0, len(idx), batch_size)]
+    if shuffle and len(batches) > 1 and len(batches[-1]) < batch_size:
+        batches.pop()
+    return batches
+
+
+def _loader(ds: Dataset, batches: list[list[int]], tcfg: TrainConfig, epoch: int) -> DataLoader:
+    from ropelab.data.datasets import collate_batched
+
+    # A generator seeded per epoch keeps the global torch RNG out of the loader (exact resume).
+    gen = torch.Generator().manual_seed(child_seed(tcfg.seed, LOADER_KEY, epoch))
+    return DataLoader(ds, batch_sampler=batches, collate_fn=collate_batched,
+                      num_workers=tcfg.num_workers, generator=gen)
+
+
+def forward_backward(loss_fn: Any, batch: dict[str, Tensor], model: WorldModel,
+                     optimizer: torch.optim.Optimizer, lr: float, grad_clip: float,
+                     device: torch.device, dtype: torch.dtype,
+                     ) -> tuple[Tensor, dict[str, float], Tensor]:
+    """The hot path up to the optimizer step: autocast loss, backward, gradient-norm clip.
+
+    Returns (loss, metrics, total gradient norm before clipping); the caller checks both for
+    finiteness and then calls `optimizer.step()`. bench/bench_train.py times this same function.
+    """
+    for group in optimizer.param_groups:
+        group["lr"] = lr
+    with autocast(device, dtype):
+        loss, metrics = loss_fn(batch)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    max_norm = grad_clip if grad_clip > 0 else math.inf
+    grad_norm = torch.nn.utils.clip_grad_norm_(model.parameters(), max_norm)
+    return loss, metrics, grad_norm
+
+
+def _to(batch: dict[str, Tensor], device: torch.device) -> dict[str, Tensor]:
+    return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+def _transitions(batch: dict[str, Tensor]) -> int:
+    """Transitions in a batch: B for transition batches, B T for sequence batches."""
+    return batch["action"].shape[:-1].numel()
+
+
+@dataclass
+class _Mean:
+    """Sample-weighted means of loss and metrics, reduced over ranks at the end."""
+
+    sums: dict[str, float] = field(default_factory=dict)
+    n: int = 0
+
+    def add(self, loss: float, metrics: dict[str, float], weight: int) -> None:
+        for key, value in {"loss": loss, **metrics}.items():
+            self.sums[key] = self.sums.get(key, 0.0) + float(value) * weight
+        self.n += weight
+
+    def result(self, info: distributed.DistInfo, device: torch.device) -> dict[str, float]:
+        keys = sorted(self.sums)
+        t = torch.tensor([self.sums[k] for k in keys] + [self.n], dtype=torch.float64,
+                         device=device)
+        t = distributed.all_reduce_sum(t, info).tolist()
+        return {k: v / max(t[-1], 1.0) for k, v in zip(keys, t[:-1])}
+
+
+class _StopSignal:
+    """SIGINT/SIGTERM set a flag; the loop saves last.pt at the next step boundary and exits."""
+
+    def __init__(self) -> None:
+        self.signum = 0
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _StopSignal:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.signum = signum
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+
+
+def train(cfg: Config, data_dir: Path, out: Path, resume: bool = False) -> Path:
+    """Train `cfg.model.method` on the data set `data_dir` into the run directory `out`.
+
+    Runs as one process, or as one rank of a torchrun job (DDP) with no change. Returns `out`.
+    Raises UserError for bad input: a wrong data path, images of another size, an unknown
+    method, a resume that does not match the run, a non-finite loss or gradient.
+    """
+    data_dir, out = Path(data_dir), Path(out)
+    data_hash = rundir.manifest_hash(data_dir)
+    if resume:
+        rundir.check_resume(cfg, out, data_hash)
+    else:
+        rundir.check_fresh(out)
+    info, device = distributed.setup(cfg.train.device)
+    try:
+        return _Trainer(cfg, data_dir, out, resume, data_hash, info, device).run()
+    finally:
+        distributed.teardown(info)
+
+
+class _Trainer:
+    """State of one training run; `run` is the loop. Only rank 0 writes files."""
+
+    def __init__(self, cfg: Config, data_dir: Path, out: Path, resume: bool, data_hash: str,
+                 info: distributed.DistInfo, device: torch.device) -> None:
+        self.cfg, self.tcfg, self.out, self.info, self.device = cfg, cfg.train, out, info, device
+        self.dtype = resolve_precision(cfg.train.precision, device)
+        self.model = build_model(cfg, device)
+        self.data = build_datasets(self.model, data_dir)
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.train.lr,
+                                          weight_decay=cfg.train.weight_decay)
+        self.loss_module = distributed.LossModule(self.model)
+        step_fn = distributed.wrap(self.loss_module, info, device)
+        self.step_fn = torch.compile(step_fn) if cfg.train.compile else step_fn
+        self.epoch = self.step = self.skip = 0
+        self.best = math.inf
+        self.rows: list[dict[str, Any]] = []
+        rank_seed = child_seed(cfg.train.seed, RANK_KEY, info.rank)
+        if resume:
+            self._restore()
+        else:
+            seed_everything(rank_seed)
+        if info.is_main:
+            rundir.write_run_files(cfg, out, data_dir, data_hash, resumed=resume, extra={
+                "seeds": {"init": child_seed(cfg.train.seed, INIT_KEY), "rank0": rank_seed},
+                "world_size": info.world_size, "device": str(device),
+                "precision": str(self.dtype).removeprefix("torch."),
+                "parameters": sum(p.numel() for p in self.model.parameters()),
+                "data_kind": self.model.data_kind,
+                "transitions": {s: len(d) for s, d in self.data.items()},
+            })
+        self.figure_batch = self._figure_batch()
+
+    def _restore(self) -> None:
+        ckpt = load_checkpoint(checkpoint_path(self.out, "last"), map_location=self.device)
+        if ckpt["method"] != self.cfg.model.method:
+            raise UserError(f"--resume: {self.out} holds a {ckpt['method']!r} checkpoint, "
+                            f"not {self.cfg.model.method!r}")
+        self.model.load_state_dict(ckpt["model"])
+        self.optimizer.load_state_dict(ckpt["optimizer"])
+        self.epoch, self.step, self.skip = ckpt["epoch"], ckpt["step"], ckpt["batch_in_epoch"]
+        self.best = ckpt["best_test_loss"]
+        self.rows = [r for r in read_metrics_csv(self.out / "metrics.csv")
+                     if r["epoch"] <= self.epoch]
+        # Other ranks' RNG streams are not saved (only rank 0 writes): they restart from a
+        # seed keyed by the step. Single-process resume is exact.
+        if self.info.is_main:
+            set_rng_state(ckpt["rng"])
+        else:
+            seed_everything(child_seed(self.tcfg.seed, RANK_KEY, self.info.rank, self.step))
+        log.info("resuming %s at epoch %d, step %d", self.out, self.epoch, self.step)
+
+    def _figure_batch(self) -> dict[str, Tensor]:
+        """A fixed batch of test samples, evenly spaced through the split."""
+        ds = self.data["test"]
+        n = min(FIGURE_SAMPLES, len(ds))
+        idx = [round(i * (len(ds) - 1) / max(n - 1, 1)) for i in range(n)]
+        return _to(ds.__getitems__(idx), self.device)
+
+    # ---- the loop ---------------------------------------------------------------------
+    def run(self) -> Path:
+        tb = self._tensorboard()
+        try:
+            with _StopSignal() as stop:
+                while self.epoch < self.tcfg.epochs:
+                    self._epoch(self.epoch + 1, stop, tb)
+        finally:
+            if tb is not None:
+                tb.close()
+        return self.out
+
+    def _tensorboard(self) -> Any:
+        if not self.info.is_main:
+            return None
+        from torch.utils.tensorboard import SummaryWriter
+
+        return SummaryWriter(log_dir=str(self.out / "tb"), purge_step=self.step or None)
+
+    def _epoch(self, epoch: int, stop: _StopSignal, tb: Any) -> None:
+        t0 = time.perf_counter()
+        batches = batch_indices(self.data["train"], self.tcfg.batch_size, self.info,
+                                epoch=epoch, seed=self.tcfg.seed, shuffle=True)
+        if self.tcfg.max_steps_per_epoch > 0:
+            batches = batches[:self.tcfg.max_steps_per_epoch]
+        done, self.skip = self.skip, 0
+        mean = _Mean()
+        bar = tqdm(_loader(self.data["train"], batches[done:], self.tcfg, epoch),
+                   total=len(batches), initial=done, desc=f"epoch {epoch}/{self.tcfg.epochs}",
+                   disable=not self.info.is_main, leave=False, dynamic_ncols=True)
+        self.model.train()
+        for batch in bar:
+            loss, metrics, n, stopping = self._step(_to(batch, self.device), epoch, stop)
+            done += 1
+            mean.add(loss, metrics, n)
+            if tb is not None:
+                tb.add_scalar("train/loss_step", loss, self.step)
+                tb.add_scalar("train/lr", lr_at(self.step - 1, self.tcfg), self.step)
+            rate = mean.n * self.info.world_size / (time.perf_counter() - t0)
+            bar.set_postfix(loss=f"{loss:.3f}", acc=f"{metrics.get('accuracy', math.nan):.3f}",
+                            tps=f"{rate:.0f}", refresh=False)
+            if stopping:
+                self._save("last", epoch - 1, done)
+                self._exit(stop.signum)
+        bar.close()
+        seconds = time.perf_counter() - t0
+        train_row = mean.result(self.info, self.device)
+        test_row = self.evaluate()
+        if not math.isfinite(test_row["loss"]):
+            raise UserError(f"test loss is {test_row['loss']} after epoch {epoch} (step "
+                            f"{self.step}); kept the last good checkpoint "
+                            f"{checkpoint_path(self.out, 'last')}; try a lower --lr")
+        self.epoch = epoch
+        self._write_figure(epoch)
+        self._log_epoch(epoch, train_row, test_row, seconds, tb)
+        if test_row["loss"] < self.best:
+            self.best = test_row["loss"]
+            self._save("best", epoch, 0, test_row["loss"])
+        self._save("last", epoch, 0, test_row["loss"])
+        if self._agree(stop.signum != 0):
+            self._exit(stop.signum)
+
+    def _step(self, batch: dict[str, Tensor], epoch: int,
+              stop: _StopSignal) -> tuple[float, dict[str, float], int, bool]:
+        """One optimizer step; a non-finite loss or gradient stops before the weights change.
+
+        Returns (loss, metrics, transitions, stop) where stop says some rank got SIGINT/SIGTERM;
+        one all-reduce per step makes every rank agree on both checks.
+        """
+        lr = lr_at(self.step, self.tcfg)
+        loss, metrics, grad_norm = forward_backward(self.step_fn, batch, self.model,
+                                                    self.optimizer, lr, self.tcfg.grad_clip,
+                                                    self.device, self.dtype)
+        value = loss.item()
+        bad_loss, bad_grad, stopping = distributed.any_rank(
+            [not math.isfinite(value), not bool(torch.isfinite(grad_norm)), stop.signum != 0],
+            self.info, self.device)
+        if bad_loss or bad_grad:
+            what = "loss" if bad_loss else "gradient norm"
+            last = checkpoint_path(self.out, "last")
+            kept = (f"kept the last good checkpoint {last} (epoch {self.epoch})" if self.epoch
+                    else "no epoch had finished, so there is no checkpoint")
+            raise UserError(f"non-finite {what} at step {self.step + 1} (epoch {epoch}, lr "
+                            f"{lr:.3g}); stopped, {kept}; try a lower --lr or more "
+                            "train.warmup_steps")
+        self.optimizer.step()
+        self.step += 1
+        self.model.on_step(self.step)
+        return value, metrics, _transitions(batch), stopping
+
+    def _agree(self, flag: bool) -> bool:
+        return distributed.any_rank([flag], self.info, self.device)[0]
+
+    def _exit(self, signum: int) -> None:
+        name = signal.Signals(signum).name if signum else "a signal on another rank"
+        log.info("%s: saved %s at step %d; continue with --resume", name,
+                 checkpoint_path(self.out, "last"), self.step)
+        raise SystemExit(128 + (signum or signal.SIGTERM))
+
+    @torch.no_grad()
+    def evaluate(self) -> dict[str, float]:
+        """Sample-weighted test loss and metrics over the whole test split (all ranks)."""
+        ds = self.data["test"]
+        batches = batch_indices(ds, self.tcfg.batch_size, self.info, epoch=0,
+                                seed=self.tcfg.seed, shuffle=False)
+        mean = _Mean()
+        self.model.eval()
+        for batch in _loader(ds, batches, self.tcfg, 0):
+            batch = _to(batch, self.device)
+            with autocast(self.device, self.dtype):
+                loss, metrics = self.loss_module(batch)
+            mean.add(loss.item(), metrics, _transitions(batch))
+        self.model.train()
+        return mean.result(self.info, self.device)
+
+    # ---- files (rank 0) ---------------------------------------------------------------
+    def _save(self, which: str, epoch: int, batch_in_epoch: int,
+              test_loss: float = math.nan) -> None:
+        if self.info.is_main:
+            save_checkpoint(checkpoint_path(self.out, which), self.model, self.optimizer,
+                            epoch=epoch, step=self.step, batch_in_epoch=batch_in_epoch,
+                            best_test_loss=self.best, test_loss=test_loss)
+
+    def _write_figure(self, epoch: int) -> None:
+        """The method's figure on the fixed test batch (called on every rank: it may gather)."""
+        every = self.tcfg.figure_every
+        if every <= 0 or epoch % every:
+            return
+        self.model.eval()
+        with torch.no_grad(), autocast(self.device, self.dtype):
+            image = self.model.figure(self.figure_batch)
+        self.model.train()
+        if image is None or not self.info.is_main:
+            return
+        from PIL import Image
+
+        from ropelab.utils.io import atomic_write
+
+        with atomic_write(self.out / "figures" / f"epoch_{epoch:03d}.png") as f:
+            Image.fromarray(image).save(f, format="PNG")
+
+    def _log_epoch(self, epoch: int, train_row: dict[str, float], test_row: dict[str, float],
+                   seconds: float, tb: Any) -> None:
+        lr = lr_at(self.step - 1, self.tcfg)
+        for split, row in (("train", train_row), ("test", test_row)):
+            self.rows.append({"epoch": epoch, "step": self.step, "split": split, **row,
+                              "lr": lr, "seconds": round(seconds, 3)})
+        if not self.info.is_main:
+            return
+        write_metrics_csv(self.out / "metrics.csv", self.rows)
+        for split, row in (("train", train_row), ("test", test_row)):
+            for key, value in row.items():
+                tb.add_scalar(f"{split}/{key}", value, self.step)
+        tb.flush()
+        plot_curves(self.rows, self.out / "figures" / "curves.png", title=self.cfg.model.method)
+        acc = {s: f" acc {r['accuracy']:.3f}" if "accuracy" in r else ""
+               for s, r in (("train", train_row), ("test", test_row))}
+        log.info("epoch %d/%d step %d: train loss %.4f%s | test loss %.4f%s | %.1f s",
+                 epoch, self.tcfg.epochs, self.step, train_row["loss"], acc["train"],
+                 test_row["loss"], acc["test"], seconds)

@@ -1,0 +1,43 @@
+"""Shared session fixtures: small, real collected data sets (MuJoCo physics and rendering).
+
+`tiny_dataset` / `tiny_dataset_dr`: 12 train trajectories x 5 actions + 4 test trajectories,
+seed 0, 4 trajectories per shard, collected in-process (workers 1) once per test session.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+TINY = {"trajectories": 12, "length": 5, "test_trajectories": 4, "shard_trajectories": 4,
+        "workers": 1, "seed": 0}
+
+
+def tiny_config(dr: bool = False, **data):
+    """The Config of the tiny data sets (data fields overridable)."""
+    from ropelab.config import Config, DataConfig
+
+    return Config(data=DataConfig(**{**TINY, "dr": dr, **data}))
+
+
+def _collect(tmp_path_factory: pytest.TempPathFactory, name: str, dr: bool) -> Path:
+    from ropelab.data.collect import collect
+
+    out = tmp_path_factory.mktemp("datasets") / name
+    return collect(tiny_config(dr=dr), out)
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Path of a real tiny data set without domain randomization."""
+    return _collect(tmp_path_factory, "tiny", dr=False)
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset_dr(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Path of a real tiny data set with domain randomization."""
+    return _collect(tmp_path_factory, "tiny_dr", dr=True)

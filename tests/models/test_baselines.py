@@ -1,0 +1,152 @@
+"""The three baselines (visual_forward, autoencoder, planet) on real rope images.
+
+Each method trains a few Adam steps on one fixed small batch from the tiny data set under CPU
+bf16 autocast (the trainer's mixed precision), then the trained model is checked through the
+planner's interface: distances, state-dict round trip, and the figure hook.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ropelab.models.conv import GRID_GAP_PX, image_grid
+from ropelab.models.registry import build_method
+
+BASELINES = ("visual_forward", "autoencoder", "planet")
+TRAIN_STEPS = 20
+LR = 1e-3  # paper / CFM learning rate
+TRANSITIONS = 8  # batch size of the transition methods
+WINDOWS, WINDOW_LENGTH = 4, 3  # PlaNet: 4 windows of 3 actions (4 frames)
+FIGURE_ROWS = {"visual_forward": 3, "autoencoder": 4, "planet": 3}
+
+
+def _load_train_split(root) -> tuple[np.ndarray, np.ndarray]:
+    """obs (N, T+1, 64, 64, 3) uint8 and actions (N, T, 4) from the first train shard."""
+    shard = sorted((root / "train").glob("shard_*"))[0]
+    return np.load(shard / "obs.npy"), np.load(shard / "actions.npy")
+
+
+@pytest.fixture(scope="module")
+def rope(tiny_dataset) -> dict[str, np.ndarray]:
+    obs, actions = _load_train_split(tiny_dataset)
+    return {"obs": obs, "actions": actions}
+
+
+def _batch(rope: dict[str, np.ndarray], data_kind: str) -> dict[str, torch.Tensor]:
+    obs, actions = rope["obs"], rope["actions"]
+    n, horizon = actions.shape[:2]
+    if data_kind == "sequence":
+        idx = np.arange(WINDOWS) % n
+        return {"obs": torch.from_numpy(obs[idx, : WINDOW_LENGTH + 1].copy()),
+                "action": torch.from_numpy(actions[idx, :WINDOW_LENGTH].copy())}
+    traj = np.arange(TRANSITIONS) % n
+    step = (2 * np.arange(TRANSITIONS)) % horizon  # varied times, so the rope shapes differ
+    return {"obs": torch.from_numpy(obs[traj, step].copy()),
+            "action": torch.from_numpy(actions[traj, step].copy()),
+            "next_obs": torch.from_numpy(obs[traj, step + 1].copy())}
+
+
+def _build(name: str, seed: int = 0):
+    torch.manual_seed(seed)
+    return build_method(name, sequence_length=WINDOW_LENGTH)
+
+
+@pytest.fixture(scope="module", params=BASELINES)
+def trained(request, rope):
+    """(name, model, batch, losses) after TRAIN_STEPS Adam steps on one fixed batch."""
+    name = request.param
+    model = _build(name)
+    batch = _batch(rope, model.data_kind)
+    opt = torch.optim.Adam(model.parameters(), lr=LR)
+    losses = []
+    for _ in range(TRAIN_STEPS):
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            loss, metrics = model.loss(batch)
+        assert loss.dtype == torch.float32 and loss.ndim == 0
+        assert all(isinstance(v, float) for v in metrics.values())
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    return name, model, batch, losses
+
+
+def test_loss_falls_under_bf16_autocast(trained):
+    name, _, _, losses = trained
+    assert np.all(np.isfinite(losses)), losses
+    first, last = np.mean(losses[:3]), np.mean(losses[-3:])
+    assert last < 0.8 * first, f"{name}: loss {first:.4g} -> {last:.4g}: {losses}"
+
+
+def test_distance_zero_for_same_image_larger_for_other_shape(trained, rope):
+    name, model, _, _ = trained
+    same = torch.from_numpy(rope["obs"][0, :1].copy())  # trajectory 0, frame 0
+    other = torch.from_numpy(rope["obs"][1, :1].copy())  # another reset: another rope shape
+    with torch.no_grad():
+        z_same, z_other = model.encode(same), model.encode(other)
+        d_same = model.distance(z_same, z_same)
+        d_other = model.distance(z_same, z_other)
+    assert d_same.shape == (1,) and d_same.item() == 0.0, f"{name}: {d_same}"
+    # > 0, not a margin: after 20 steps PlaNet's posterior still carries little of the image
+    # (it first learns the background; the KL passes free nats only later), so its distances
+    # are small but, being exact float32 functions of different images, not zero.
+    assert d_other.item() > 0.0, f"{name}: {d_other}"
+
+
+def test_planning_interface_batches_candidates(trained, rope):
+    """K candidate actions from one image scored against one goal, as the MPC planner does."""
+    name, model, _, _ = trained
+    k = 5
+    image = torch.from_numpy(rope["obs"][0, :1].copy()).expand(k, -1, -1, -1)
+    goal = torch.from_numpy(rope["obs"][1, :1].copy())
+    actions = torch.from_numpy(np.random.default_rng(0).uniform(-1, 1, (k, 4)).astype(np.float32))
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        pred = model.predict(model.encode(image), actions)
+        cost = model.distance(pred, model.encode(goal))
+    assert cost.shape == (k,) and torch.isfinite(cost).all(), f"{name}: {cost}"
+    assert cost.std() > 0, f"{name}: the action does not change the predicted cost"
+
+
+def _outputs(model, obs, action, batch) -> list[torch.Tensor]:
+    """Everything the planner and the trainer read from a model, on fixed inputs."""
+    with torch.no_grad():
+        z = model.encode(obs)
+        pred = model.predict(z, action)
+        torch.manual_seed(0)  # PlaNet samples its posterior in the loss
+        return [z, pred, model.distance(pred, z[:1]), model.loss(batch)[0]]
+
+
+def test_state_dict_round_trip(trained, rope, tmp_path):
+    name, model, batch, _ = trained
+    path = tmp_path / "model.pt"
+    torch.save(model.state_dict(), path)
+    fresh = _build(name, seed=1)
+    fresh.load_state_dict(torch.load(path, weights_only=True))
+    obs = torch.from_numpy(rope["obs"][:2, 0].copy())
+    action = torch.from_numpy(rope["actions"][:2, 0].copy())
+    before, after = _outputs(model, obs, action, batch), _outputs(fresh, obs, action, batch)
+    for a, b in zip(before, after):
+        assert torch.equal(a, b), name
+
+
+def test_figure_is_uint8_grid_of_truth_and_prediction(trained):
+    name, model, batch, _ = trained
+    grid = model.figure(batch)
+    assert grid.dtype == np.uint8 and grid.ndim == 3 and grid.shape[2] == 3
+    rows = FIGURE_ROWS[name]
+    assert grid.shape[0] == rows * (64 + GRID_GAP_PX) + GRID_GAP_PX, (name, grid.shape)
+
+
+def test_image_grid_pads_short_rows_and_rejects_bad_input():
+    a = np.full((3, 4, 5, 3), 7, np.uint8)
+    grid = image_grid([a, a[:1]])
+    g = GRID_GAP_PX
+    assert grid.shape == (2 * (4 + g) + g, 3 * (5 + g) + g, 3)
+    assert (grid[g : g + 4, g : g + 5] == 7).all()
+    assert (grid[2 * g + 4 : 2 * g + 8, 2 * g + 5 : 2 * g + 10] == 0).all()  # padded tile
+    with pytest.raises(ValueError):
+        image_grid([a.astype(np.float32)])
+    with pytest.raises(ValueError):
+        image_grid([])

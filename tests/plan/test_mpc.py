@@ -1,0 +1,116 @@
+"""The MPC planner: one batched model call per step, the same costs as scoring one by one,
+the argmin executed, and the horizon / CEM options. Registry-wide where it matters."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ropelab.config import PlanConfig
+from ropelab.models.registry import build_method, method_names
+from ropelab.plan.mpc import MPCPlanner
+from ropelab.plan.samplers import refit_sequences, sample_candidates, sample_sequences
+from ropelab.sim import goal, rope_mask
+from ropelab.sim.world import RopeWorld
+from ropelab.utils.device import resolve_device
+from ropelab.utils.seeding import make_rng
+
+
+@pytest.fixture(scope="module")
+def images():
+    world = RopeWorld()
+    try:
+        world.reset(make_rng(3))
+        start = world.render()
+    finally:
+        world.close()
+    return start, goal("90").image
+
+
+def planner_for(method: str, **plan) -> MPCPlanner:
+    torch.manual_seed(0)
+    return MPCPlanner(build_method(method), PlanConfig(**{"candidates": 8, **plan}),
+                      resolve_device("cpu"))
+
+
+@pytest.mark.parametrize("method", method_names())
+def test_batched_scores_equal_one_by_one(method, images):
+    start, goal_image = images
+    planner = planner_for(method)
+    planner.set_goal(goal_image)
+    latent = planner.encode(start)
+    actions = sample_candidates(start, make_rng(0), 8)
+    batched = planner.score(latent, actions)
+    assert batched.shape == (8,)
+    np.testing.assert_allclose(batched, planner.score_sequential(latent, actions),
+                               rtol=1e-4, atol=1e-5)
+    assert not planner.model.training
+
+
+class CallCounter:
+    """Counts calls of a model's planning methods (the real methods still run)."""
+
+    def __init__(self, model):
+        self.counts = {"encode": 0, "predict": 0, "distance": 0}
+        for name in self.counts:
+            real = getattr(model, name)
+
+            def wrapped(*args, _real=real, _name=name):
+                self.counts[_name] += 1
+                if _name == "predict":
+                    self.batch = args[0].shape[0]
+                return _real(*args)
+
+            setattr(model, name, wrapped)
+
+
+def test_one_batched_call_per_step_and_argmin_executed(images):
+    start, goal_image = images
+    planner = planner_for("ours", candidates=16)
+    counter = CallCounter(planner.model)
+    planner.set_goal(goal_image)
+    action = planner.act(start, make_rng(7))
+    assert counter.counts == {"encode": 2, "predict": 1, "distance": 1}  # goal + current
+    assert counter.batch == 16
+    # the executed action is the candidate with the smallest predicted cost
+    candidates = sample_candidates(start, make_rng(7), 16)
+    costs = planner.score(planner.encode(start), candidates)
+    np.testing.assert_array_equal(action, candidates[int(np.argmin(costs))])
+    assert rope_mask(start).any()
+
+
+def test_horizon_one_sequences_are_the_paper_candidates(images):
+    start, _ = images
+    np.testing.assert_array_equal(sample_sequences(start, make_rng(1), 10, 1)[:, 0],
+                                  sample_candidates(start, make_rng(1), 10))
+
+
+@pytest.mark.parametrize("optimizer", ["random", "cem"])
+def test_horizon_planning(optimizer, images):
+    start, goal_image = images
+    planner = planner_for("ours", candidates=12, horizon=3, optimizer=optimizer,
+                          cem_iterations=2, cem_elites=4)
+    counter = CallCounter(planner.model)
+    planner.set_goal(goal_image)
+    seq = planner.plan_sequence(start, make_rng(2))
+    assert seq.shape == (3, 4) and np.all(np.abs(seq) <= 1)
+    rounds = 1 + (2 if optimizer == "cem" else 0)
+    assert counter.counts["predict"] == 3 * rounds and counter.counts["distance"] == rounds
+
+
+def test_cem_refit_keeps_elites_and_rope_picks(images):
+    start, _ = images
+    elites = sample_sequences(start, make_rng(4), 5, 2)
+    new = refit_sequences(elites, make_rng(5), 20)
+    assert new.shape == (20, 2, 4)
+    np.testing.assert_array_equal(new[:5], elites)
+    elite_picks = {tuple(p) for p in elites[:, :, :2].reshape(-1, 2)}
+    assert all(tuple(p) in elite_picks for p in new[:, :, :2].reshape(-1, 2))
+    assert np.all(np.abs(new) <= 1)
+
+
+def test_plan_before_goal_is_an_error(images):
+    start, _ = images
+    with pytest.raises(RuntimeError, match="set_goal"):
+        planner_for("ours").act(start, make_rng(0))

@@ -1,0 +1,91 @@
+"""`ropelab plan`: every promised file, and each bad input as one line with exit code 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from ropelab.config import Config, PlanConfig
+from ropelab.plan.episode import plan_episode
+from ropelab.sim import goal
+
+ACTIONS = 3
+CFG = Config(plan=PlanConfig(candidates=8, actions=ACTIONS))
+
+
+def test_named_goal_writes_every_file(untrained_plan_run, tmp_path):
+    out = plan_episode(CFG, untrained_plan_run, "90", "3", tmp_path / "p")
+    for name in ("strip.png", "trajectory.gif", "frames.npy", "goal.png", "plan.json",
+                 "errors.json", "errors.png"):
+        assert (out / name).is_file(), name
+    errors = json.loads((out / "errors.json").read_text())["errors"]
+    assert len(errors) == ACTIONS + 1 and all(e > 0 for e in errors)
+    with Image.open(out / "trajectory.gif") as gif:
+        assert gif.n_frames == ACTIONS + 1 and gif.size == (256, 256)
+    with Image.open(out / "strip.png") as im:
+        assert im.size[1] == 128 and im.size[0] > (ACTIONS + 2) * 128  # frames + goal
+    plan = json.loads((out / "plan.json").read_text())
+    assert len(plan["actions"]) == ACTIONS and plan["method"] == "ours"
+    assert np.load(out / "frames.npy").shape == (ACTIONS + 1, 64, 64, 3)
+
+
+def test_png_goal_and_dataset_start(untrained_plan_run, tiny_dataset, tmp_path):
+    png = tmp_path / "goal.png"
+    Image.fromarray(goal("45").image).save(png)
+    out = plan_episode(CFG, untrained_plan_run, str(png), f"{tiny_dataset}:1", tmp_path / "p")
+    assert (out / "strip.png").is_file() and (out / "trajectory.gif").is_file()
+    assert not (out / "errors.json").exists()  # a PNG goal has no known state
+    frames = np.load(out / "frames.npy")
+    from ropelab.data.storage import open_dataset
+
+    np.testing.assert_array_equal(frames[0], open_dataset(tiny_dataset).split("test").obs(1, 0)[0])
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ropelab", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+def assert_user_error(proc: subprocess.CompletedProcess, *words: str) -> None:
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+@pytest.fixture(scope="module")
+def bad_pngs(tmp_path_factory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("pngs")
+    big = d / "big.png"
+    Image.fromarray(np.zeros((128, 128, 3), np.uint8)).save(big)
+    rgba = d / "rgba.png"
+    Image.fromarray(np.zeros((64, 64, 4), np.uint8), "RGBA").save(rgba)
+    return {"big": big, "rgba": rgba}
+
+
+@pytest.mark.parametrize("case", ["no_checkpoint", "big_png", "rgba_png", "unknown_goal",
+                                  "bad_start"])
+def test_plan_bad_input(case, untrained_plan_run, bad_pngs, tmp_path):
+    run, goal_arg, start, words = str(untrained_plan_run), "90", "0", ()
+    if case == "no_checkpoint":
+        (tmp_path / "empty").mkdir()
+        run, words = str(tmp_path / "empty"), ("no checkpoint",)
+    elif case == "big_png":
+        goal_arg, words = str(bad_pngs["big"]), ("128x128", "64x64 RGB")
+    elif case == "rgba_png":
+        goal_arg, words = str(bad_pngs["rgba"]), ("RGBA",)
+    elif case == "unknown_goal":
+        goal_arg, words = "30", ("unknown goal",)
+    else:
+        start, words = "abc", ("--start",)
+    proc = run_cli("plan", "--run", run, "--goal", goal_arg, "--start", start,
+                   "--out", str(tmp_path / "out"), "--actions", "1")
+    assert_user_error(proc, *words)
+    assert not (tmp_path / "out").exists()  # nothing half-written

@@ -1,0 +1,100 @@
+"""The one trainer on a real tiny data set: run directory, checkpoints, exact resume, stops."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import pytest
+import torch
+
+from train_helpers import NanFromStep, SigtermAtStep, quick_config, state_equal
+from ropelab.train import load_model, train
+from ropelab.train.checkpoint import checkpoint_path, load_checkpoint
+from ropelab.train.loop import lr_at
+from ropelab.utils.errors import UserError
+
+CHECKPOINT_KEYS = {"model", "optimizer", "epoch", "step", "batch_in_epoch", "rng", "method",
+                   "model_config", "best_test_loss", "test_loss"}
+
+
+def test_lr_warmup_is_linear_then_constant():
+    tcfg = quick_config(lr=1e-3, warmup_steps=4).train
+    assert [lr_at(s, tcfg) for s in range(6)] == pytest.approx(
+        [2.5e-4, 5e-4, 7.5e-4, 1e-3, 1e-3, 1e-3])
+    assert lr_at(0, quick_config(warmup_steps=0).train) == 1e-3
+
+
+def test_run_directory_and_checkpoint_round_trip(tiny_dataset, tmp_path):
+    run = train(quick_config(), tiny_dataset, tmp_path / "run")
+    for name in ("config.yaml", "run.json", "metrics.csv", "figures/curves.png"):
+        assert (run / name).is_file(), name
+    assert list((run / "tb").glob("events.out.tfevents.*"))
+    info = json.loads((run / "run.json").read_text())
+    assert info["method"] == "cfm" and len(info["data_manifest_sha256"]) == 64
+    assert {"torch", "numpy", "python"} <= set(info["versions"])
+    assert info["seeds"]["train"] == 0 and info["world_size"] == 1
+    with open(run / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["epoch"], r["split"]) for r in rows] == [
+        ("1", "train"), ("1", "test"), ("2", "train"), ("2", "test")]
+    assert all(math.isfinite(float(r["loss"])) and 0 <= float(r["accuracy"]) <= 1 for r in rows)
+
+    last = torch.load(checkpoint_path(run, "last"), weights_only=True)
+    assert set(last) == CHECKPOINT_KEYS
+    assert (last["epoch"], last["step"], last["method"]) == (2, 4, "cfm")
+    best = load_checkpoint(checkpoint_path(run, "best"))
+    test_losses = [float(r["loss"]) for r in rows if r["split"] == "test"]
+    assert best["test_loss"] == pytest.approx(min(test_losses))
+
+    model = load_model(run, "last")
+    assert not model.training and state_equal(model.state_dict(), last["model"])
+    obs = torch.zeros(3, 64, 64, 3, dtype=torch.uint8)
+    assert model.encode(obs).shape == (3, 8)
+    with pytest.raises(UserError, match="no checkpoint"):
+        load_model(tmp_path / "nothing_here")
+
+
+def test_resume_continues_exactly(tiny_dataset, tmp_path):
+    straight = train(quick_config(epochs=2), tiny_dataset, tmp_path / "straight")
+    split = train(quick_config(epochs=1), tiny_dataset, tmp_path / "split")
+    train(quick_config(epochs=2), tiny_dataset, split, resume=True)
+    a, b = (load_checkpoint(checkpoint_path(r, "last")) for r in (straight, split))
+    assert (a["epoch"], a["step"]) == (b["epoch"], b["step"]) == (2, 4)
+    assert state_equal(a["model"], b["model"])
+    assert all(state_equal(a["optimizer"]["state"][k], b["optimizer"]["state"][k])
+               for k in a["optimizer"]["state"])
+    assert torch.equal(a["rng"]["torch"], b["rng"]["torch"])
+    assert json.loads((split / "run.json").read_text())["resumes"] == 1
+
+
+def test_sigterm_saves_last_and_resume_mid_epoch_is_exact(tiny_dataset, tmp_path):
+    cfg = quick_config("cfm_sigterm_test", epochs=2)
+    SigtermAtStep.at = None
+    reference = train(cfg, tiny_dataset, tmp_path / "reference")
+    SigtermAtStep.at = 3  # the first step of epoch 2
+    try:
+        with pytest.raises(SystemExit) as stop:
+            train(cfg, tiny_dataset, tmp_path / "interrupted")
+    finally:
+        SigtermAtStep.at = None
+    assert stop.value.code == 128 + 15
+    saved = load_checkpoint(checkpoint_path(tmp_path / "interrupted", "last"))
+    assert (saved["epoch"], saved["batch_in_epoch"], saved["step"]) == (1, 1, 3)
+    train(cfg, tiny_dataset, tmp_path / "interrupted", resume=True)
+    a, b = (load_checkpoint(checkpoint_path(r, "last"))
+            for r in (reference, tmp_path / "interrupted"))
+    assert b["step"] == 4 and state_equal(a["model"], b["model"])
+
+
+def test_nan_loss_stops_and_keeps_last_good_checkpoint(tiny_dataset, tmp_path):
+    NanFromStep.at = 3  # steps 1-3 are finite, step 4 (the 2nd of epoch 2) is NaN
+    try:
+        with pytest.raises(UserError, match=r"non-finite loss at step 4 \(epoch 2"):
+            train(quick_config("cfm_nan_test", epochs=3), tiny_dataset, tmp_path / "run")
+    finally:
+        NanFromStep.at = 1 << 30
+    last = load_checkpoint(checkpoint_path(tmp_path / "run", "last"))
+    assert (last["epoch"], last["step"]) == (1, 2)
+    assert all(torch.isfinite(t).all() for t in last["model"].values())
