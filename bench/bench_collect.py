@@ -29,37 +29,54 @@ from ropelab.sim import RopeWorld, sample_actions  # noqa: E402
 
 import mujoco  # noqa: E402  (after ropelab.sim, which picks the GL backend)
 
-DRAG_FORCE_N = 0.5  # a steady planar pull on the middle link: contacts and motion like a drag
+DRAG_FORCE_N = 0.75  # ~ drag_gain_n_per_m x a typical remaining distance (30 N/m x 2.5 cm)
 
 
-def step_rate(world: RopeWorld, steps: int = 3000) -> float:
-    """Raw mj_step calls per second on the rope while its middle link is pulled."""
-    world.reset(np.random.default_rng(0))
+def cpu_seconds() -> float:
+    """CPU seconds used so far by this process and its reaped children (load-insensitive)."""
+    import resource
+
+    child = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + child.ru_utime + child.ru_stime
+
+
+def step_rate(world: RopeWorld, sim: SimConfig, actions: int = 60) -> float:
+    """Raw mj_step calls per CPU-second on the rope while it is dragged.
+
+    The same pattern of steps as the action loop, without its Python: a planar pull on a
+    random link for drag_max_steps, then settle_steps without force, from a reset shape.
+    """
+    rng = np.random.default_rng(0)
+    world.reset(rng)
     start = world.get_state()
-    body = int(world.link_body_ids[world.sim.n_links // 2])
-    total = 0.0
-    for chunk in range(steps // 100):
-        if chunk % 5 == 0:
+    total, n = 0.0, 0
+    for k in range(actions):
+        if k % 10 == 0:
             world.set_state(start)
-            world.data.xfrc_applied[body, :2] = DRAG_FORCE_N * np.array([1.0, -0.5])
-        t0 = time.perf_counter()
-        for _ in range(100):
+        body = int(world.link_body_ids[rng.integers(sim.n_links)])
+        force = DRAG_FORCE_N * rng.uniform(-1, 1, size=2)
+        t0 = time.process_time()
+        world.data.xfrc_applied[body, :2] = force
+        for _ in range(sim.drag_max_steps):
             mujoco.mj_step(world.model, world.data)
-        total += time.perf_counter() - t0
-    world.data.xfrc_applied[:] = 0.0
-    return steps // 100 * 100 / total
+        world.data.xfrc_applied[body, :2] = 0.0
+        for _ in range(sim.settle_steps):
+            mujoco.mj_step(world.model, world.data)
+        total += time.process_time() - t0
+        n += sim.drag_max_steps + sim.settle_steps
+    return n / total
 
 
 def render_rate(world: RopeWorld, frames: int = 400) -> float:
-    """64x64 renders per second (scene update + render + read-back)."""
+    """64x64 renders per CPU-second (scene update + render + read-back)."""
     world.render(64)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(frames):
         world.render(64)
-    return frames / (time.perf_counter() - t0)
+    return frames / (time.process_time() - t0)
 
 
-def steps_per_action(world: RopeWorld, sim: SimConfig, actions: int = 200) -> float:
+def steps_per_action(world: RopeWorld, actions: int = 100) -> float:
     """Mean physics steps of one random action (drag + settle), from the real action loop."""
     rng = np.random.default_rng(1)
     world.reset(rng)
@@ -69,13 +86,16 @@ def steps_per_action(world: RopeWorld, sim: SimConfig, actions: int = 200) -> fl
     return float(np.mean(steps))
 
 
-def collection_rate(trajectories: int, length: int, workers: int, root: Path) -> float:
-    """Transitions per second of a whole `collect` call (start-up and writing included)."""
+def collection_rate(trajectories: int, length: int, workers: int, root: Path
+                    ) -> tuple[float, float]:
+    """(transitions per wall second, per CPU-second of all processes) of a whole `collect`
+    call (process start-up, writing, verifying and checksumming included)."""
     cfg = Config(data=DataConfig(trajectories=trajectories, length=length, test_trajectories=1,
                                  shard_trajectories=4, workers=workers, seed=0))
-    t0 = time.perf_counter()
+    wall, cpu = time.perf_counter(), cpu_seconds()
     collect(cfg, root / f"w{workers}")
-    return (trajectories + 1) * length / (time.perf_counter() - t0)
+    n = (trajectories + 1) * length
+    return n / (time.perf_counter() - wall), n / (cpu_seconds() - cpu)
 
 
 def main() -> None:
@@ -87,10 +107,11 @@ def main() -> None:
     cores = args.workers or len(os.sched_getaffinity(0))
     sim = SimConfig()
     T = args.length
+    load = os.getloadavg()[0]
     world = RopeWorld(sim)
-    steps_s = step_rate(world)
+    steps_s = step_rate(world, sim)
     renders_s = render_rate(world)
-    per_action = steps_per_action(world, sim)
+    per_action = steps_per_action(world)
     world.close()
     per_transition = per_action + (sim.reset_force_steps + sim.reset_settle_steps) / T
     physics_bound = steps_s / per_transition
@@ -98,31 +119,36 @@ def main() -> None:
     tighter = min(physics_bound, render_bound)
     serial = 1 / (1 / physics_bound + 1 / render_bound)  # both costs on one core, in turn
     with tempfile.TemporaryDirectory() as tmp:
-        one = collection_rate(args.trajectories, T, 1, Path(tmp))
-        many = collection_rate(args.trajectories * cores, T, cores, Path(tmp))
+        one, one_cpu = collection_rate(args.trajectories, T, 1, Path(tmp))
+        many, many_cpu = collection_rate(args.trajectories * cores, T, cores, Path(tmp))
     rows = [
-        ("raw mj_step rate while dragging", f"{steps_s:,.0f} steps/s"),
+        ("raw mj_step rate while dragging", f"{steps_s:,.0f} steps/CPU-s"),
         ("mean physics steps per action (drag + settle)", f"{per_action:.1f}"),
         ("physics steps per transition (+ reset / T)", f"{per_transition:.1f}"),
-        ("bound (a): physics", f"{physics_bound:,.0f} transitions/s"),
-        ("raw 64x64 render rate", f"{renders_s:,.0f} frames/s"),
-        ("bound (b): rendering", f"{render_bound:,.0f} transitions/s"),
-        ("both in turn on one core", f"{serial:,.0f} transitions/s"),
-        ("**collection, 1 worker**", f"**{one:,.0f} transitions/s** "
-         f"({one / tighter:.0%} of the tighter bound, {one / serial:.0%} of both in turn)"),
-        (f"**collection, {cores} workers**", f"**{many:,.0f} transitions/s** "
-         f"({many / one:.2f}x one worker, {many / one / cores:.0%} scaling efficiency)"),
+        ("bound (a): physics", f"{physics_bound:,.0f} transitions/CPU-s"),
+        ("raw 64x64 render rate", f"{renders_s:,.0f} frames/CPU-s"),
+        ("bound (b): rendering", f"{render_bound:,.0f} transitions/CPU-s"),
+        ("both in turn on one core", f"{serial:,.0f} transitions/CPU-s"),
+        ("**collection, 1 worker**", f"**{one_cpu:,.0f} transitions/CPU-s** "
+         f"({one_cpu / tighter:.0%} of the tighter bound, {one_cpu / serial:.0%} of both in "
+         f"turn); {one:,.0f} transitions/s wall"),
+        (f"**collection, {cores} workers**", f"**{many:,.0f} transitions/s wall** "
+         f"({many / one:.2f}x one worker, {many / one / cores:.0%} scaling efficiency); "
+         f"{many_cpu:,.0f} transitions/CPU-s"),
     ]
     table = "| quantity | value |\n|---|---|\n" + "\n".join(f"| {a} | {b} |" for a, b in rows)
     text = (
         "## Collection (`ropelab collect`)\n\n"
         f"Trajectories of T = {T} random actions; {args.trajectories} trajectories per worker, "
         "shards of 4, whole `collect` calls (process start-up, writing, verifying and "
-        "checksumming included). Bounds measured in the same run on one process. Issue 2's "
-        "prototype: ~130 transitions/s on one process, ~215 on two.\n\n" + table + "\n\n"
+        "checksumming included). Bounds measured in the same run on one process, in CPU "
+        "seconds (the 1-worker collection too), so that other load on the machine does not "
+        "distort the ratio; the scaling row is wall time. Load average at the start: "
+        f"{load:.1f} on {len(os.sched_getaffinity(0))} cores. Issue 2's prototype: ~130 "
+        "transitions/s on one process, ~215 on two.\n\n" + table + "\n\n"
         f"Target: 1 worker >= 60% of the tighter bound: "
-        f"{'met' if one >= 0.6 * tighter else 'NOT met'}. On a shared machine the all-cores "
-        "figure also measures the other load on the cores."
+        f"{'met' if one_cpu >= 0.6 * tighter else 'NOT met'}. Scaling is meaningful only on "
+        "otherwise idle cores (compare the load average with the core count)."
     )
     print(text)
     write_section("collect", text)

@@ -175,6 +175,7 @@ def _ddp_worker(rank: int, world: int, init_file: str, out_dir: str) -> None:
     dist.destroy_process_group()
 
 
+@pytest.mark.slow  # two spawned processes: 4-13 s on this shared machine
 def test_ddp_gathers_negatives_with_gradients(tmp_path):
     world = 2
     mp.spawn(_ddp_worker, args=(world, str(tmp_path / "init"), str(tmp_path)), nprocs=world)

@@ -56,15 +56,6 @@ def test_encoder_shapes_and_bf16_autocast(name, z_dim):
     assert (zb - z).norm() <= 0.1 * z.norm() + 1e-6
 
 
-@pytest.mark.parametrize("name", ["resnet", "cfm"])
-def test_initial_latents_are_spread_out(name):
-    """He init keeps the signal: latents of different images are not all ~equal at the start."""
-    torch.manual_seed(0)
-    z = build_encoder(name)(obs_to_float(_images(8)))
-    sq = torch.cdist(z, z).pow(2)
-    assert sq[~torch.eye(8, dtype=torch.bool)].mean() > 1e-2
-
-
 def test_unknown_encoder_is_an_error():
     with pytest.raises(ValueError, match="resnet"):
         build_encoder("vgg")

@@ -52,10 +52,10 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
                           text=True, timeout=120)
 
 
-def assert_user_error(proc: subprocess.CompletedProcess, *words: str) -> None:
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
+def assert_one_line(returncode: int, stderr: str, *words: str) -> None:
+    assert returncode == 2, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
     for w in words:
         assert w in lines[0], lines[0]
 
@@ -70,22 +70,36 @@ def bad_pngs(tmp_path_factory) -> dict[str, Path]:
     return {"big": big, "rgba": rgba}
 
 
-@pytest.mark.parametrize("case", ["no_checkpoint", "big_png", "rgba_png", "unknown_goal",
-                                  "bad_start"])
-def test_plan_bad_input(case, untrained_plan_run, bad_pngs, tmp_path):
-    run, goal_arg, start, words = str(untrained_plan_run), "90", "0", ()
-    if case == "no_checkpoint":
-        (tmp_path / "empty").mkdir()
-        run, words = str(tmp_path / "empty"), ("no checkpoint",)
+def test_plan_without_checkpoint_exits_2_in_a_real_process(tmp_path):
+    (tmp_path / "empty").mkdir()
+    proc = run_cli("plan", "--run", str(tmp_path / "empty"), "--goal", "90",
+                   "--out", str(tmp_path / "out"))
+    assert_one_line(proc.returncode, proc.stderr, "no checkpoint")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("case", ["missing_run", "big_png", "rgba_png", "unknown_goal",
+                                  "missing_png", "bad_start", "bad_start_index"])
+def test_plan_bad_input(case, untrained_plan_run, bad_pngs, tiny_dataset, tmp_path, capsys):
+    """The CLI's own main() (what `python -m ropelab` runs), in-process to save start-up."""
+    from ropelab.cli import main
+
+    run, goal_arg, start = str(untrained_plan_run), "90", "0"
+    if case == "missing_run":
+        run, words = str(tmp_path / "nope"), ("no checkpoint",)
     elif case == "big_png":
         goal_arg, words = str(bad_pngs["big"]), ("128x128", "64x64 RGB")
     elif case == "rgba_png":
         goal_arg, words = str(bad_pngs["rgba"]), ("RGBA",)
     elif case == "unknown_goal":
         goal_arg, words = "30", ("unknown goal",)
-    else:
+    elif case == "missing_png":
+        goal_arg, words = str(tmp_path / "no.png"), ("not found",)
+    elif case == "bad_start":
         start, words = "abc", ("--start",)
-    proc = run_cli("plan", "--run", run, "--goal", goal_arg, "--start", start,
-                   "--out", str(tmp_path / "out"), "--actions", "1")
-    assert_user_error(proc, *words)
+    else:
+        start, words = f"{tiny_dataset}:99", ("INDEX",)
+    code = main(["plan", "--run", run, "--goal", goal_arg, "--start", start,
+                 "--out", str(tmp_path / "out"), "--actions", "1"])
+    assert_one_line(code, capsys.readouterr().err, *words)
     assert not (tmp_path / "out").exists()  # nothing half-written

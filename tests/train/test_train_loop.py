@@ -70,10 +70,12 @@ def test_resume_continues_exactly(tiny_dataset, tmp_path):
 
 
 def test_sigterm_saves_last_and_resume_mid_epoch_is_exact(tiny_dataset, tmp_path):
-    cfg = quick_config("cfm_sigterm_test", epochs=2)
+    # 3 steps per epoch; the signal arrives during step 4 (the first of epoch 2), the loop
+    # notices it at its check in step 5, finishes that step and saves.
+    cfg = quick_config("cfm_sigterm_test", epochs=2, max_steps_per_epoch=3)
     SigtermAtStep.at = None
     reference = train(cfg, tiny_dataset, tmp_path / "reference")
-    SigtermAtStep.at = 3  # the first step of epoch 2
+    SigtermAtStep.at = 4
     try:
         with pytest.raises(SystemExit) as stop:
             train(cfg, tiny_dataset, tmp_path / "interrupted")
@@ -81,11 +83,11 @@ def test_sigterm_saves_last_and_resume_mid_epoch_is_exact(tiny_dataset, tmp_path
         SigtermAtStep.at = None
     assert stop.value.code == 128 + 15
     saved = load_checkpoint(checkpoint_path(tmp_path / "interrupted", "last"))
-    assert (saved["epoch"], saved["batch_in_epoch"], saved["step"]) == (1, 1, 3)
+    assert (saved["epoch"], saved["batch_in_epoch"], saved["step"]) == (1, 2, 5)
     train(cfg, tiny_dataset, tmp_path / "interrupted", resume=True)
     a, b = (load_checkpoint(checkpoint_path(r, "last"))
             for r in (reference, tmp_path / "interrupted"))
-    assert b["step"] == 4 and state_equal(a["model"], b["model"])
+    assert b["step"] == 6 and state_equal(a["model"], b["model"])
 
 
 def test_nan_loss_stops_and_keeps_last_good_checkpoint(tiny_dataset, tmp_path):

@@ -14,23 +14,11 @@ from torch import Tensor, nn
 
 LEAKY_SLOPE = 0.2  # LeakyReLU negative slope: CFM's encoder (cfm/models.py) uses 0.2
 
+# Channels: stem, then the output of each DownBlock (ours: the paper gives only the stem's 64).
+RESNET_WIDTHS = (64, 64, 128, 256, 256)
+
 # The paper's per-layer kernel sizes (§4.3), in module order; `ResNetEncoder` reproduces it.
 PAPER_KERNELS = (7, 3, 1, 3, 3, 3, 3, 1, 3, 3, 3, 3, 1, 3, 3, 3, 3, 1)
-
-
-def he_init_convs(module: nn.Module) -> None:
-    """He (Kaiming) normal init of every Conv2d for LeakyReLU(LEAKY_SLOPE), biases zero.
-
-    Why: PyTorch's default conv init (uniform, variance 1/(3 fan_in)) shrinks the signal about
-    threefold per layer, so at initialisation all latents lie within ~1e-3 of each other and
-    every InfoNCE score exp(-d) is ~1: the loss sits at chance, ln(K+1), with vanishing
-    gradients (measured: mean pairwise squared distance ~1e-5 on rope-like images at z_dim 8,
-    ~0.05-0.2 with this init). He et al. 2015 keep the variance through each LeakyReLU layer.
-    """
-    for m in module.modules():
-        if isinstance(m, nn.Conv2d):
-            nn.init.kaiming_normal_(m.weight, a=LEAKY_SLOPE, nonlinearity="leaky_relu")
-            nn.init.zeros_(m.bias)
 
 
 def count_parameters(module: nn.Module) -> int:
@@ -120,16 +108,15 @@ class ResNetEncoder(nn.Module):
 
     The paper names no normalisation layer, and none is used: BatchNorm would couple the samples
     of a batch, which are each other's InfoNCE negatives, and would behave differently in the
-    planner's eval mode. Convs get He init (`he_init_convs`), and the last conv of each two-conv
-    residual branch starts at zero, so every block starts as its shortcut (the zero-init remedy for norm-free residual nets, Goyal et al.
-    2017; Zhang et al. 2019 "Fixup"), which keeps the initial signal scale set by the stem and
-    shortcuts instead of growing with depth.
+    planner's eval mode. Weights keep PyTorch's default init, as CFM's encoder does. (Tried: He
+    init spreads the initial latents of rope images 10^3-10^4 times further apart, but with the
+    cfm encoder it neither shortened the loss plateau at chance nor avoided spikes in a 120-step
+    trial, so the start is left to the trainer's lr warm-up.)
     """
 
-    def __init__(self, z_dim: int = 8, widths: tuple[int, int, int, int, int] = (64, 64, 128, 256,
-                                                                                   256)) -> None:
+    def __init__(self, z_dim: int = 8) -> None:
         super().__init__()
-        w0, w1, w2, w3, w4 = widths
+        w0, w1, w2, w3, w4 = RESNET_WIDTHS
         self.stem = nn.Sequential(
             nn.Conv2d(3, w0, 7, 1, 3),  # §3.3: kernel 7, stride 1, padding 3, 64 channels
             nn.LeakyReLU(LEAKY_SLOPE),
@@ -142,11 +129,6 @@ class ResNetEncoder(nn.Module):
             DownBlock(w3, w4, n_convs=1),
         )
         self.head = _LatentHead(w4 * 2 * 2, z_dim)  # 64 px / 2 (pool) / 2**4 (down blocks) = 2
-        he_init_convs(self)
-        for m in self.blocks.modules():
-            if isinstance(m, (BasicBlock, DownBlock)) and m.conv2 is not None:
-                nn.init.zeros_(m.conv2.weight)
-                nn.init.zeros_(m.conv2.bias)
 
     def forward(self, x: Tensor) -> Tensor:
         """(B, 3, 64, 64) float in [0, 1] -> (B, z_dim) float32."""
@@ -170,7 +152,6 @@ class CFMEncoder(nn.Module):
             c_in = c_out
         self.convs = nn.Sequential(*layers)
         self.head = _LatentHead(256 * 4 * 4, z_dim)
-        he_init_convs(self)  # ours, not CFM's (PyTorch default): see he_init_convs
 
     def forward(self, x: Tensor) -> Tensor:
         """(B, 3, 64, 64) float in [0, 1] -> (B, z_dim) float32."""

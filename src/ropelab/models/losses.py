@@ -41,8 +41,8 @@ def info_nce_with_accuracy(z_pred: Tensor, z_pos: Tensor, z_neg: Tensor,
     """(loss, accuracy): the InfoNCE loss and the fraction of rows whose positive scores highest.
 
     Accuracy counts a row only when its positive beats every negative strictly, so a collapsed
-    encoder (all scores equal) scores 0, not 1; a row with no negatives (K = 0) counts. Both are 0-dim float32 tensors; accuracy carries
-    no gradient.
+    encoder (all scores equal) scores 0, not 1; a row with no negatives (K = 0) counts. Both are
+    0-dim float32 tensors; accuracy carries no gradient.
     """
     logits = info_nce_logits(z_pred, z_pos, z_neg, neg_mask)
     loss = (torch.logsumexp(logits, dim=1) - logits[:, 0]).mean()

@@ -1,0 +1,58 @@
+"""`ropelab reproduce` end to end on a toy budget, its resumption, and `ropelab report`."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ropelab.study import reproduce
+from ropelab.study_report import markdown_to_html
+
+# The smallest real study: one method, one controller, no DR.
+TINY = ["study.methods=[cfm]", "study.controllers=[noop]", "study.dr=false",
+        "eval.goals=[90,random]", "eval.workers=1", "data.workers=1"]
+
+
+@pytest.fixture(scope="module")
+def tiny_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study")
+    reproduce("smoke", out, TINY)
+    return out
+
+
+def test_study_writes_report_with_table_and_timings(tiny_study):
+    md = (tiny_study / "report.md").read_text()
+    assert "Table 1" in md and "| cfm |" in md and "| noop |" in md
+    assert "(1.89)" in md  # the paper's value beside ours (cfm, 90°)
+    assert "Wall time of every stage" in md and "train/cfm/nodr" in md
+    html = (tiny_study / "report.html").read_text()
+    assert html.startswith("<!doctype html>") and "data:image/png;base64," in html
+    stages = json.loads((tiny_study / "stages.json").read_text())
+    assert set(stages) == {"collect/nodr", "train/cfm/nodr", "eval/noop/nodr", "eval/cfm/nodr"}
+
+
+def test_rerun_skips_finished_stages(tiny_study):
+    before = json.loads((tiny_study / "stages.json").read_text())
+    reproduce("smoke", tiny_study, TINY)
+    assert json.loads((tiny_study / "stages.json").read_text()) == before
+
+
+def test_report_regenerates_from_saved_files(tiny_study):
+    (tiny_study / "report.md").unlink()
+    r = subprocess.run([sys.executable, "-m", "ropelab", "report", str(tiny_study)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "| cfm |" in (tiny_study / "report.md").read_text()
+
+
+def test_report_of_a_non_study_is_exit_2(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "ropelab", "report", str(tmp_path)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "not a study directory" in r.stderr
+
+
+def test_markdown_to_html_tables_and_missing_images(tmp_path):
+    page = markdown_to_html("# T\n\n| a | b |\n|---|---|\n| 1 | **2** |\n\n![x](nope.png)\n",
+                            tmp_path)
+    assert "<h1>T</h1>" in page and "<td><b>2</b></td>" in page and "nope.png" in page
