@@ -15,6 +15,7 @@ test: setup
 	$(PY) -m pytest -q
 
 test-slow: setup
+	@command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium)
 	$(PY) -m pytest -q -m "slow or not slow"
 
 quick: setup

@@ -1,7 +1,8 @@
 """Shared session fixtures: small, real collected data sets (MuJoCo physics and rendering).
 
 `tiny_dataset` / `tiny_dataset_dr`: 12 train trajectories x 5 actions + 4 test trajectories,
-seed 0, 4 trajectories per shard, collected in-process (workers 1) once per test session.
+seed 0, 4 trajectories per shard, collected in-process (workers 1) once per test session;
+`tiny_config(dr=False, **data_fields)` builds their Config (for variations).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ TINY = {"trajectories": 12, "length": 5, "test_trajectories": 4, "shard_trajecto
         "workers": 1, "seed": 0}
 
 
-def tiny_config(dr: bool = False, **data):
+def make_tiny_config(dr: bool = False, **data):
     """The Config of the tiny data sets (data fields overridable)."""
     from ropelab.config import Config, DataConfig
 
@@ -28,7 +29,13 @@ def _collect(tmp_path_factory: pytest.TempPathFactory, name: str, dr: bool) -> P
     from ropelab.data.collect import collect
 
     out = tmp_path_factory.mktemp("datasets") / name
-    return collect(tiny_config(dr=dr), out)
+    return collect(make_tiny_config(dr=dr), out)
+
+
+@pytest.fixture(scope="session")
+def tiny_config():
+    """Factory `tiny_config(dr=False, **data_fields) -> Config` of the tiny data sets."""
+    return make_tiny_config
 
 
 @pytest.fixture(scope="session")

@@ -135,6 +135,7 @@ class PlanConfig:
     cem_iterations: int = 3  # CEM refinement rounds
     cem_elites: int = 10  # CEM elite count
     actions: int = 20  # actions per episode (paper: 20)
+    precision: str = "auto"  # auto | fp32 | bf16 autocast for planning (bf16: ~4x on this CPU)
 
 
 @dataclass

@@ -11,17 +11,13 @@ from ropelab.data import storage
 from ropelab.data.collect import collect
 from ropelab.data.verify import verify
 from ropelab.utils.io import read_json
-from tests.conftest import TINY, tiny_config
 
-
-def shard_files(root):
-    """{relative path: bytes} of every shard file of a data set."""
-    return {str(p.relative_to(root)): p.read_bytes()
-            for p in sorted(root.glob("*/shard_*/*")) if p.is_file()}
+SHARD_TRAJECTORIES, LENGTH = 4, 5  # the tiny data sets (tests/conftest.py)
 
 
 @pytest.mark.parametrize("dr", [False, True], ids=["plain", "dr"])
-def test_two_workers_give_the_same_bytes_as_one(dr, tiny_dataset, tiny_dataset_dr, tmp_path):
+def test_two_workers_give_the_same_bytes_as_one(dr, tiny_dataset, tiny_dataset_dr, tmp_path,
+                                                 tiny_config, shard_files):
     one = tiny_dataset_dr if dr else tiny_dataset
     two = collect(tiny_config(dr=dr, workers=2), tmp_path / "two")
     assert shard_files(one) == shard_files(two)
@@ -41,7 +37,7 @@ def test_manifest_counts_both_units_and_verifies(tiny_dataset):
 
 def test_files_are_plain_numpy_with_the_documented_shapes(tiny_dataset):
     d = tiny_dataset / "train" / "shard_00000"
-    n, T = TINY["shard_trajectories"], TINY["length"]
+    n, T = SHARD_TRAJECTORIES, LENGTH
     obs = np.load(d / "obs.npy")
     assert obs.dtype == np.uint8 and obs.shape == (n, T + 1, 64, 64, 3)
     actions = np.load(d / "actions.npy")
@@ -72,15 +68,15 @@ def test_stored_states_reproduce_stored_images_and_links(tiny_dataset):
     assert not np.array_equal(split.obs(0, 0), split.obs(0, 1))
 
 
-def test_dr_data_set_stores_a_dr_draw_per_trajectory(tiny_dataset_dr, tiny_dataset):
+def test_dr_data_set_stores_a_dr_draw_per_trajectory(tiny_dataset_dr, tiny_dataset, shard_files):
     params = read_json(tiny_dataset_dr / "train" / "shard_00000" / "dr.json")
-    assert len(params) == TINY["shard_trajectories"] and params[0] != params[1]
+    assert len(params) == SHARD_TRAJECTORIES and params[0] != params[1]
     assert storage.open_dataset(tiny_dataset_dr).split("train").dr(1) == params[1]
     assert verify(tiny_dataset_dr) == []
     assert shard_files(tiny_dataset_dr) != shard_files(tiny_dataset)
 
 
-def test_another_seed_gives_other_data(tiny_dataset, tmp_path):
+def test_another_seed_gives_other_data(tiny_dataset, tmp_path, tiny_config):
     other = collect(tiny_config(seed=1, trajectories=4, test_trajectories=1), tmp_path / "s1")
     a = np.load(tiny_dataset / "train" / "shard_00000" / "actions.npy")
     b = np.load(other / "train" / "shard_00000" / "actions.npy")

@@ -12,7 +12,6 @@ from torch.utils.data import DataLoader
 from ropelab.data.collect import collect
 from ropelab.data.datasets import SequenceDataset, TransitionDataset, collate_batched
 from ropelab.utils.errors import UserError
-from tests.conftest import tiny_config
 
 
 def stored(root, split, name):
@@ -68,7 +67,7 @@ def test_dataloader_fetches_whole_batches(tiny_dataset):
     assert len(pickle.dumps(ds)) < 10_000  # workers re-map the files, they get no copies
 
 
-def test_not_a_data_set_and_wrong_image_size_name_the_path(tmp_path):
+def test_not_a_data_set_and_wrong_image_size_name_the_path(tmp_path, tiny_config):
     with pytest.raises(UserError, match=str(tmp_path)):
         TransitionDataset(tmp_path, "train")
     cfg = tiny_config(trajectories=1, length=1, test_trajectories=1)

@@ -13,10 +13,6 @@ from ropelab.cli import main
 from ropelab.data.collect import collect
 from ropelab.data.verify import verify
 from ropelab.utils.io import read_json
-from tests.conftest import TINY, tiny_config
-from tests.data.test_collection import shard_files
-
-CLI_FLAGS = [f"--{k.replace('_', '-')}={v}" for k, v in TINY.items()]
 
 
 def flip_byte(path, offset=-100):
@@ -25,9 +21,10 @@ def flip_byte(path, offset=-100):
     path.write_bytes(bytes(data))
 
 
-def test_resume_after_sigkill_mid_shard_equals_uninterrupted(tiny_dataset, tmp_path):
+def test_resume_after_sigkill_mid_shard_equals_uninterrupted(tiny_dataset, tmp_path, tiny_flags,
+                                                             shard_files):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "ropelab", "collect", "--out", str(out), *CLI_FLAGS]
+    cmd = [sys.executable, "-m", "ropelab", "collect", "--out", str(out), *tiny_flags]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 60
     try:
@@ -56,7 +53,8 @@ def test_resume_after_sigkill_mid_shard_equals_uninterrupted(tiny_dataset, tmp_p
         read_json(tiny_dataset / "manifest.json")["splits"]
 
 
-def test_verify_names_a_corrupted_shard_and_resume_repairs_it(tiny_dataset, tmp_path, capsys):
+def test_verify_names_a_corrupted_shard_and_resume_repairs_it(tiny_dataset, tmp_path, capsys,
+                                                              tiny_config, shard_files):
     copy = tmp_path / "copy"
     shutil.copytree(tiny_dataset, copy)
     bad = copy / "train" / "shard_00001" / "obs.npy"
@@ -83,7 +81,8 @@ def test_verify_catches_wrong_shape_and_missing_file(tiny_dataset, tmp_path):
     assert "train/shard_00002/links.npy: missing" in problems
 
 
-def test_resume_of_a_complete_data_set_does_nothing(tiny_dataset, tmp_path):
+def test_resume_of_a_complete_data_set_does_nothing(tiny_dataset, tmp_path, tiny_config,
+                                                    shard_files):
     copy = tmp_path / "copy"
     shutil.copytree(tiny_dataset, copy)
     before = shard_files(copy)
@@ -91,7 +90,8 @@ def test_resume_of_a_complete_data_set_does_nothing(tiny_dataset, tmp_path):
     assert shard_files(copy) == before and verify(copy) == []
 
 
-def test_resume_adopts_finished_shards_missing_from_the_manifest(tiny_dataset, tmp_path):
+def test_resume_adopts_finished_shards_missing_from_the_manifest(tiny_dataset, tmp_path,
+                                                                 tiny_config):
     """Killed between a shard's rename and the manifest update, or shards copied in from
     another machine: --resume checks their shard.json checksums and keeps them."""
     import json

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 
+from ropelab.data.datasets import TransitionDataset, dataset_for
 from ropelab.models.conv import GRID_GAP_PX, image_grid
 from ropelab.models.registry import build_method
 
@@ -22,30 +23,25 @@ WINDOWS, WINDOW_LENGTH = 4, 3  # PlaNet: 4 windows of 3 actions (4 frames)
 FIGURE_ROWS = {"visual_forward": 3, "autoencoder": 4, "planet": 3}
 
 
-def _load_train_split(root) -> tuple[np.ndarray, np.ndarray]:
-    """obs (N, T+1, 64, 64, 3) uint8 and actions (N, T, 4) from the first train shard."""
-    shard = sorted((root / "train").glob("shard_*"))[0]
-    return np.load(shard / "obs.npy"), np.load(shard / "actions.npy")
-
-
 @pytest.fixture(scope="module")
-def rope(tiny_dataset) -> dict[str, np.ndarray]:
-    obs, actions = _load_train_split(tiny_dataset)
-    return {"obs": obs, "actions": actions}
+def frames(tiny_dataset) -> TransitionDataset:
+    """Transitions of the tiny data set's train split (12 trajectories x 5 actions)."""
+    return TransitionDataset(tiny_dataset, "train")
 
 
-def _batch(rope: dict[str, np.ndarray], data_kind: str) -> dict[str, torch.Tensor]:
-    obs, actions = rope["obs"], rope["actions"]
-    n, horizon = actions.shape[:2]
-    if data_kind == "sequence":
-        idx = np.arange(WINDOWS) % n
-        return {"obs": torch.from_numpy(obs[idx, : WINDOW_LENGTH + 1].copy()),
-                "action": torch.from_numpy(actions[idx, :WINDOW_LENGTH].copy())}
-    traj = np.arange(TRANSITIONS) % n
-    step = (2 * np.arange(TRANSITIONS)) % horizon  # varied times, so the rope shapes differ
-    return {"obs": torch.from_numpy(obs[traj, step].copy()),
-            "action": torch.from_numpy(actions[traj, step].copy()),
-            "next_obs": torch.from_numpy(obs[traj, step + 1].copy())}
+def _batch(root, data_kind: str) -> dict[str, torch.Tensor]:
+    """A fixed batch through the trainer's own data view for `data_kind`."""
+    view = dataset_for(data_kind, root, "train", WINDOW_LENGTH)
+    if data_kind == "sequence":  # one window from each of the first trajectories
+        return view.__getitems__([i * view.per_trajectory for i in range(WINDOWS)])
+    # varied trajectories and steps (stride 7 over 5-step trajectories), so the shapes differ
+    return view.__getitems__([7 * i for i in range(TRANSITIONS)])
+
+
+def _images(frames: TransitionDataset, *indices: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """obs (B, 64, 64, 3) uint8 and action (B, 4) of the given transitions."""
+    batch = frames.__getitems__(list(indices))
+    return batch["obs"], batch["action"]
 
 
 def _build(name: str, seed: int = 0):
@@ -54,11 +50,11 @@ def _build(name: str, seed: int = 0):
 
 
 @pytest.fixture(scope="module", params=BASELINES)
-def trained(request, rope):
+def trained(request, tiny_dataset):
     """(name, model, batch, losses) after TRAIN_STEPS Adam steps on one fixed batch."""
     name = request.param
     model = _build(name)
-    batch = _batch(rope, model.data_kind)
+    batch = _batch(tiny_dataset, model.data_kind)
     opt = torch.optim.Adam(model.parameters(), lr=LR)
     losses = []
     for _ in range(TRAIN_STEPS):
@@ -80,10 +76,10 @@ def test_loss_falls_under_bf16_autocast(trained):
     assert last < 0.8 * first, f"{name}: loss {first:.4g} -> {last:.4g}: {losses}"
 
 
-def test_distance_zero_for_same_image_larger_for_other_shape(trained, rope):
+def test_distance_zero_for_same_image_larger_for_other_shape(trained, frames):
     name, model, _, _ = trained
-    same = torch.from_numpy(rope["obs"][0, :1].copy())  # trajectory 0, frame 0
-    other = torch.from_numpy(rope["obs"][1, :1].copy())  # another reset: another rope shape
+    same = _images(frames, 0)[0]  # trajectory 0, frame 0
+    other = _images(frames, frames.per_trajectory)[0]  # trajectory 1: another reset shape
     with torch.no_grad():
         z_same, z_other = model.encode(same), model.encode(other)
         d_same = model.distance(z_same, z_same)
@@ -95,12 +91,12 @@ def test_distance_zero_for_same_image_larger_for_other_shape(trained, rope):
     assert d_other.item() > 0.0, f"{name}: {d_other}"
 
 
-def test_planning_interface_batches_candidates(trained, rope):
+def test_planning_interface_batches_candidates(trained, frames):
     """K candidate actions from one image scored against one goal, as the MPC planner does."""
     name, model, _, _ = trained
     k = 5
-    image = torch.from_numpy(rope["obs"][0, :1].copy()).expand(k, -1, -1, -1)
-    goal = torch.from_numpy(rope["obs"][1, :1].copy())
+    image = _images(frames, 0)[0].expand(k, -1, -1, -1)
+    goal = _images(frames, frames.per_trajectory)[0]
     actions = torch.from_numpy(np.random.default_rng(0).uniform(-1, 1, (k, 4)).astype(np.float32))
     with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
         pred = model.predict(model.encode(image), actions)
@@ -118,14 +114,13 @@ def _outputs(model, obs, action, batch) -> list[torch.Tensor]:
         return [z, pred, model.distance(pred, z[:1]), model.loss(batch)[0]]
 
 
-def test_state_dict_round_trip(trained, rope, tmp_path):
+def test_state_dict_round_trip(trained, frames, tmp_path):
     name, model, batch, _ = trained
     path = tmp_path / "model.pt"
     torch.save(model.state_dict(), path)
     fresh = _build(name, seed=1)
     fresh.load_state_dict(torch.load(path, weights_only=True))
-    obs = torch.from_numpy(rope["obs"][:2, 0].copy())
-    action = torch.from_numpy(rope["actions"][:2, 0].copy())
+    obs, action = _images(frames, 0, frames.per_trajectory)
     before, after = _outputs(model, obs, action, batch), _outputs(fresh, obs, action, batch)
     for a, b in zip(before, after):
         assert torch.equal(a, b), name

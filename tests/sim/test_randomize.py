@@ -12,12 +12,17 @@ from ropelab.sim import RopeWorld, camera, rope_mask, sample_actions
 
 
 def _mask_checks(world: RopeWorld) -> tuple[float, float]:
-    """(fraction of links whose pixel neighbourhood holds mask pixels,
-        fraction of mask pixels within 2 cm of a link centre)."""
+    """(fraction of the links in view whose pixel neighbourhood holds mask pixels,
+        fraction of mask pixels within 2 cm of a link centre).
+
+    A link pressed against a wall can lie (partly) outside a DR-jittered view; those are
+    not counted.
+    """
     sim = world.sim
     mask = rope_mask(world.render())
     cam = world.camera_position()
-    rows, cols = camera.uv_to_pixel(camera.world_to_image(world.links(), sim, cam_pos=cam), 64)
+    uv = camera.world_to_image(world.links(), sim, cam_pos=cam)
+    rows, cols = camera.uv_to_pixel(uv[np.all(np.abs(uv) < 1 - 2 / 64, axis=1)], 64)
     found = np.mean([mask[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2].any()
                      for r, c in zip(rows, cols)])
     mrows, mcols = np.nonzero(mask)

@@ -16,7 +16,12 @@ from ropelab.train.loop import lr_at
 from ropelab.utils.errors import UserError
 
 CHECKPOINT_KEYS = {"model", "optimizer", "epoch", "step", "batch_in_epoch", "rng", "method",
-                   "model_config", "best_test_loss", "test_loss"}
+                   "model_config", "best_test_loss", "test_loss", "partial_epoch"}
+
+
+def _losses(run) -> list[tuple[str, str, str, str]]:
+    with open(run / "metrics.csv") as f:
+        return [(r["epoch"], r["split"], r["loss"], r["accuracy"]) for r in csv.DictReader(f)]
 
 
 def test_lr_warmup_is_linear_then_constant():
@@ -88,6 +93,8 @@ def test_sigterm_saves_last_and_resume_mid_epoch_is_exact(tiny_dataset, tmp_path
     a, b = (load_checkpoint(checkpoint_path(r, "last"))
             for r in (reference, tmp_path / "interrupted"))
     assert b["step"] == 6 and state_equal(a["model"], b["model"])
+    logged = [_losses(r) for r in (reference, tmp_path / "interrupted")]
+    assert logged[0] == logged[1]  # the resumed epoch's train mean includes the first batches
 
 
 def test_nan_loss_stops_and_keeps_last_good_checkpoint(tiny_dataset, tmp_path):

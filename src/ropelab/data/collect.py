@@ -250,6 +250,7 @@ def collect(cfg: Config, out: Path, resume: bool = False) -> Path:
     out = Path(out)
     data = cfg.data
     cfg_dict = storage.collection_config(cfg.sim, cfg.randomization, data)
+    cfg_dict["data"]["out"] = str(out)  # where it was written (not part of the identity)
     plan = plan_shards(data)
     manifest, todo = _prepare(cfg_dict, out, resume, plan)
     counts = manifest["counts"]
@@ -262,7 +263,8 @@ def collect(cfg: Config, out: Path, resume: bool = False) -> Path:
           f"{counts['test']['trajectories']} test trajectories x {data.length} actions = "
           f"{n_trans} transitions in {len(plan)} shards into {out}"
           + (f"; {len(plan) - len(todo)} shards already done" if len(todo) < len(plan) else "")
-          + f"; {workers} worker(s){', DR on' if data.dr else ''}", flush=True)
+          + (f"; {workers} worker(s)" if todo else "; nothing left to do")
+          + (", DR on" if data.dr else ""), flush=True)
     t0 = time.perf_counter()
     bar = tqdm(total=n_trans, initial=n_trans - todo_trans, unit="transition",
                dynamic_ncols=True, smoothing=0.1)

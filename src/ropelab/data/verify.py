@@ -21,12 +21,16 @@ def verify(root: Path) -> list[str]:
         manifest = storage.read_manifest(root)
     except UserError as e:
         return [str(e)]
-    problems = []
     try:
-        if storage.config_id(manifest["config"]) != manifest["config_id"]:
-            problems.append(f"{root / storage.MANIFEST}: config does not match its config_id")
-    except (KeyError, TypeError) as e:
-        return [f"{root / storage.MANIFEST}: malformed manifest (missing {e})"]
+        return _check(root, manifest)
+    except (KeyError, TypeError, AttributeError) as e:
+        return [f"{root / storage.MANIFEST}: malformed manifest ({type(e).__name__}: {e})"]
+
+
+def _check(root: Path, manifest: dict) -> list[str]:
+    problems = []
+    if storage.config_id(manifest["config"]) != manifest["config_id"]:
+        problems.append(f"{root / storage.MANIFEST}: config does not match its config_id")
     if not manifest.get("complete"):
         problems.append(f"{root}: collection incomplete; finish it with `ropelab collect "
                         "--resume` and the same flags")

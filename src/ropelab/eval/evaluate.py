@@ -188,6 +188,7 @@ def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[
                "test_split_dr": eset.meta.get("test_split_dr")},
         "config": {"plan": to_dict(cfg.plan), "eval": to_dict(cfg.eval),
                    "sim": to_dict(eset.sim)},
+        "episodes_meta": eset.meta,  # how the list was drawn (its eval config wins)
         "summary": summary,
         "frames": {r["goal"]: f"frames/{r['goal']}.npy" for r in records
                    if r["frames"] is not None},

@@ -24,7 +24,7 @@ from ropelab.utils.io import atomic_write
 
 FIGURE5_STEPS = (0, 4, 8, 12, 16, 20)  # paper Figure 5: a frame every 4 actions
 ARROW_RGB = (230, 20, 20)
-GOAL_BORDER_RGB = (40, 160, 40)
+GOAL_BORDER_RGB = (255, 200, 0)  # amber: stands out on the green table
 
 
 def upsample(image: np.ndarray, size: int) -> Image.Image:
@@ -77,7 +77,7 @@ def annotated_frames(frames: np.ndarray, actions: Sequence[np.ndarray] | None, s
 
 def strip(frames: np.ndarray, actions: Sequence[np.ndarray] | None, sim: SimConfig,
           goal_image: np.ndarray | None = None, size: int = 128, gap: int = 4) -> np.ndarray:
-    """One row: the annotated frames, then the goal image with a green border (if given)."""
+    """One row: the annotated frames, then the goal image with an amber border (if given)."""
     ims = annotated_frames(frames, actions, sim, size)
     if goal_image is not None:
         goal = upsample(goal_image, size)

@@ -80,8 +80,9 @@ def _frames(cmp: Comparison, label: str, goal: str) -> np.ndarray | None:
     return np.load(path) if path is not None and path.is_file() else None
 
 
-def write_comparison(cmp: Comparison, out: Path, paper: Mapping[str, Mapping[str, float]] | None
-                     = None, reference: str | None = None, title: str = "Evaluation",
+def write_comparison(cmp: Comparison, out: Path,
+                     paper: Mapping[str, Mapping[str, float]] | None = None,
+                     reference: str | None = None, title: str = "Evaluation",
                      goals: Sequence[str] = PAPER_GOALS) -> Path:
     """Write out/comparison.md, out/curves.png and out/figure5.png; returns the .md path.
 
@@ -94,8 +95,9 @@ def write_comparison(cmp: Comparison, out: Path, paper: Mapping[str, Mapping[str
     reference = reference or labels[-1]
     if reference not in cmp.results:
         raise UserError(f"reference {reference!r} is not one of {labels}")
-    parts = [f"# {title}\n", f"Episodes: digest `{next(iter(cmp.results.values()))['episodes_digest']}`"
-             " (every row ran exactly these episodes).\n",
+    digest = next(iter(cmp.results.values()))["episodes_digest"]
+    parts = [f"# {title}\n", f"Episodes: digest `{digest}` (every row ran exactly these "
+             "episodes).\n",
              markdown_table(cmp.summaries(), paper=paper, goals=goals)]
     diffs = cmp.differences(reference, goals)
     if diffs:

@@ -19,7 +19,10 @@ Design choices and why:
 - No stop-gradient on the target z_{t+1}, as in CFM: the encoder is then also shaped to make
   the dynamics predictable. The collapse this invites (all z equal) is prevented by the
   reconstruction terms; the latent may still shrink in scale, which does not change which
-  candidate is nearest the goal.
+  candidate is nearest the goal. We tried the stop-gradient (250 Adam steps on 16 real
+  transitions): the latent scale and f then chased each other, the latent loss swinging
+  between 1e-4 and 86, while without it training was smooth (latent loss / latent variance
+  falling to ~0.7), so CFM's choice stays.
 - The prediction f(z_t, a_t) is not decoded in the loss (CFM does not): the latent loss alone
   trains f; decoding it is left to the figure, to show what the model predicts.
 - Losses are means over elements (CFM's F.mse_loss), computed in float32 under autocast. The

@@ -1,7 +1,7 @@
 """`ropelab plan`: plan one episode with a trained run toward a goal, and draw it.
 
 Writes into `out`: `strip.png` (every frame, upsampled, with the executed action drawn as an
-arrow, then the goal image framed in green), `trajectory.gif` (the same frames, 256 px),
+arrow, then the goal image framed in amber), `trajectory.gif` (the same frames, 256 px),
 `frames.npy` (the raw 64x64 frames), `goal.png`, `plan.json` (run, goal, start, actions, final
 mask IoU/XOR vs the goal image) and, when the goal state is known (named goals), the geom error
 after every action in `errors.json` and `errors.png`.

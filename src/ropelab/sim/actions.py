@@ -13,8 +13,12 @@ randomization, by keeping the rendered colours on the right side of the threshol
 - under DR (randomize.py) the rope colour stays bright (every channel >= ROPE_MIN_CHANNEL), the
   table colour and its textures stay dark (every channel <= TABLE_MAX_CHANNEL), and the light
   levels are rescaled into a band where the dimmest lit rope pixel stays above the threshold
-  and the brightest table pixel below it. The walls lie outside the view. So the mask needs no
-  knowledge of the DR draw; tests/sim check it on DR images.
+  and the brightest table pixel below it. The walls lie just outside the nominal view and
+  are grey, so a jittered camera that catches them sees no "rope" there.
+
+So the mask needs no knowledge of the DR draw. tests/sim/test_randomize.py checks it on DR
+images (every in-view link found, every mask pixel on the rope; also held over 150 DR draws
+x 3 states when this was written).
 """
 
 from __future__ import annotations
@@ -84,6 +88,5 @@ def execute_drag(model: mujoco.MjModel, data: mujoco.MjData, sim: SimConfig,
         mujoco.mj_step(model, data)
         steps += 1
     data.xfrc_applied[body, :] = 0.0
-    for _ in range(sim.settle_steps):
-        mujoco.mj_step(model, data)
+    mujoco.mj_step(model, data, sim.settle_steps)
     return link, steps + sim.settle_steps

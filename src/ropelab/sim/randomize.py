@@ -16,7 +16,6 @@ stays below it.
 
 from __future__ import annotations
 
-import math
 
 import mujoco
 import numpy as np
@@ -31,6 +30,8 @@ TABLE_MAX_CHANNEL = 0.42  # table colour is scaled down so no channel exceeds th
 # up to ~8 degrees more, cos >= 0.7. Bounds (threshold 150/255 = 0.588):
 #   rope  ROPE_MIN_CHANNEL * (ambient + ROPE_EDGE_COS * diffuse) >= 0.72 * 0.9  = 0.65 > 0.588
 #   table TABLE_MAX_CHANNEL * (ambient + diffuse)                <= 0.42 * 1.35 = 0.57 < 0.588
+# The band is always reachable: (a + d) / (a + 0.7 d) <= 1 / 0.7 < 1.35 / 0.9, so scaling up
+# to ROPE_LIGHT_MIN never pushes the table past TABLE_LIGHT_MAX.
 ROPE_EDGE_COS = 0.7
 ROPE_LIGHT_MIN = 0.9
 TABLE_LIGHT_MAX = 1.35
@@ -45,6 +46,9 @@ def draw_dr(rcfg: RandomizationConfig, rng: np.random.Generator,
 
     Physical parameters are deltas on the base model's values (applied, and clipped to stay
     physical, by `apply_dr`), so the same dict means the same thing for any base friction.
+    Ambient jitter acts on the headlight's ambient term, diffuse and specular on the top
+    light. `light_pos` is drawn and applied as in CFM, but the top light is directional, so
+    only its direction changes the image.
     """
     def jitter(base: np.ndarray | float, amount: float | np.ndarray, size=None) -> np.ndarray:
         return np.asarray(base) + rng.uniform(-1.0, 1.0, size=size) * np.asarray(amount)

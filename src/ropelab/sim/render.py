@@ -44,9 +44,6 @@ def choose_backend() -> str:
         if backend == "osmesa":
             warnings.warn("ropelab: EGL is not usable here; rendering with OSMesa (slower). "
                           "Install libegl1 and libgl1-mesa-dri for EGL.", stacklevel=2)
-        if "mujoco" in sys.modules:
-            warnings.warn("ropelab: mujoco was imported before ropelab.sim; set MUJOCO_GL="
-                          f"{backend} in the environment so MuJoCo uses it.", stacklevel=2)
         os.environ["MUJOCO_GL"] = backend
     if backend in ("egl", "osmesa"):
         os.environ.setdefault("PYOPENGL_PLATFORM", backend)

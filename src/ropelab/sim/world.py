@@ -23,8 +23,9 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMS
 # A reset shape counts as "in view" if every link centre lies this far inside the walls
 # (a link pressed against a wall has its centre exactly one radius inside).
 _IN_VIEW_MARGIN_M = 1e-3
-_MAX_RESET_DRAWS = 20  # re-draw the reset forces at most this often (then keep the last)
-_MAX_HEIGHT_FACTOR = 3.0  # a link centre above this many radii has left the table plane
+_MAX_RESET_DRAWS = 20  # re-draw the reset forces at most this often (then it is a bug)
+_BAD_QACC = mujoco.mjtWarning.mjWARN_BADQACC
+_MAX_HEIGHT_FACTOR = 5.0  # above this many radii a link flies (one on a crossing: 3)
 
 
 class RopeWorld:
@@ -53,10 +54,11 @@ class RopeWorld:
         """Draw DR (if enabled) and a random initial shape (CFM: random pushes, then settle).
 
         CFM pushes links `reset_force_links` with planar forces U(-f, f) for
-        `reset_force_steps` steps, then lets the rope settle for `reset_settle_steps`. If the
-        result leaves the view (a link beyond the walls or off the table plane: possible only
-        through a solver blow-up, since the walls hold the rope) the forces are re-drawn from
-        the same generator, starting again from the straight rope.
+        `reset_force_steps` steps, then lets the rope settle for `reset_settle_steps`.
+        About 1 draw in 200 makes the solver blow up (the rope slams into a wall; MuJoCo then
+        resets the data by itself, with a warning) and a shape could in principle leave the
+        view; either way the forces are re-drawn from the same generator, starting again from
+        the straight rope, so the result stays a pure function of the generator.
         """
         if self.randomization is not None:
             self.apply_dr(randomize.draw_dr(self.randomization, rng, self.sim.n_links))
@@ -65,17 +67,20 @@ class RopeWorld:
         sim = self.sim
         bodies = self.link_body_ids[list(sim.reset_force_links)]
         for _ in range(_MAX_RESET_DRAWS):
-            mujoco.mj_resetData(self.model, self.data)
+            mujoco.mj_resetData(self.model, self.data)  # also clears the warning counters
             forces = rng.uniform(-sim.reset_force_n, sim.reset_force_n, size=(len(bodies), 2))
             self.data.xfrc_applied[bodies, :2] = forces
-            for _ in range(sim.reset_force_steps):
-                mujoco.mj_step(self.model, self.data)
+            mujoco.mj_step(self.model, self.data, sim.reset_force_steps)
             self.data.xfrc_applied[:] = 0.0
-            for _ in range(sim.reset_settle_steps):
-                mujoco.mj_step(self.model, self.data)
+            mujoco.mj_step(self.model, self.data, sim.reset_settle_steps)
             mujoco.mj_forward(self.model, self.data)
-            if self.in_view():
-                break
+            if self.in_view() and not self.unstable():
+                return
+        raise RuntimeError(f"no usable initial rope shape in {_MAX_RESET_DRAWS} draws")
+
+    def unstable(self) -> bool:
+        """Whether the solver blew up (and MuJoCo auto-reset the data) since the last reset."""
+        return bool(self.data.warning[_BAD_QACC].number > 0)
 
     def in_view(self) -> bool:
         """Every link inside the walls, on the table plane, and the state finite."""
@@ -85,13 +90,20 @@ class RopeWorld:
         return bool(inside and low and np.all(np.isfinite(self.data.qpos)))
 
     def step(self, action: np.ndarray) -> dict:
-        """Execute one pick-and-drag (see `actions.execute_drag`); info: link, physics_steps."""
+        """Execute one pick-and-drag (see `actions.execute_drag`).
+
+        info: `link` (picked index), `physics_steps`, and `unstable` (True if the solver blew
+        up during this drag and MuJoCo reset the rope to its straight rest pose; rare, the
+        caller decides whether to keep such a transition).
+        """
         action = np.asarray(action, dtype=np.float64).reshape(4)
-        mujoco.mj_kinematics(self.model, self.data)
+        before = self.data.warning[_BAD_QACC].number
+        mujoco.mj_kinematics(self.model, self.data)  # xpos of the current qpos, not one step old
         link, steps = actions.execute_drag(self.model, self.data, self.sim, action,
                                            self.link_body_ids, self.camera_position())
         mujoco.mj_forward(self.model, self.data)
-        return {"link": link, "physics_steps": steps}
+        unstable = bool(self.data.warning[_BAD_QACC].number > before)
+        return {"link": link, "physics_steps": steps, "unstable": unstable}
 
     # -- observation and state --------------------------------------------------------------
     def links(self) -> np.ndarray:
@@ -120,6 +132,7 @@ class RopeWorld:
         if state.shape != (size,):
             raise ValueError(f"state has shape {state.shape}, this world expects ({size},)")
         self.data.xfrc_applied[:] = 0.0
+        self.data.warning[_BAD_QACC].number = 0
         mujoco.mj_setState(self.model, self.data, state, STATE_SPEC)
         mujoco.mj_forward(self.model, self.data)
 

@@ -1,10 +1,10 @@
 """Checkpoints as plain dicts of state dicts, loadable with `torch.load(weights_only=True)`.
 
 A checkpoint holds {"model", "optimizer", "epoch", "step", "batch_in_epoch", "rng", "method",
-"model_config", "best_test_loss", "test_loss"}. `model_config` is the ModelConfig as a dict, so
-`load_model` rebuilds the network from the checkpoint alone (nanoGPT's `model_args` pattern) and
-the planner never needs the trainer. Nothing is pickled: RNG states are stored as tensors and
-lists so that the safe loader accepts them.
+"model_config", "best_test_loss", "test_loss", "partial_epoch"}. `model_config` is the
+ModelConfig as a dict, so `load_model` rebuilds the network from the checkpoint alone (nanoGPT's
+`model_args` pattern) and the planner never needs the trainer. Nothing is pickled: RNG states
+are stored as tensors and lists so that the safe loader accepts them.
 """
 
 from __future__ import annotations
@@ -60,11 +60,14 @@ def set_rng_state(state: dict[str, Any]) -> None:
 def save_checkpoint(path: Path, model: WorldModel, optimizer: torch.optim.Optimizer, *,
                     epoch: int, step: int, batch_in_epoch: int = 0,
                     best_test_loss: float = float("inf"),
-                    test_loss: float = float("nan")) -> None:
+                    test_loss: float = float("nan"),
+                    partial_epoch: dict[str, Any] | None = None) -> None:
     """Write a checkpoint atomically (a crash mid-write leaves the previous file intact).
 
     `epoch` counts completed epochs; `batch_in_epoch` > 0 marks a save inside the next epoch
-    (SIGINT/SIGTERM), from which resume skips the batches already trained on.
+    (SIGINT/SIGTERM), from which resume skips the batches already trained on;
+    `partial_epoch` ({"sums": {name: float}, "n": int}) then holds that epoch's train-metric
+    sums so far, so the resumed epoch logs the same means as an uninterrupted one.
     """
     blob = {
         "model": model.state_dict(),
@@ -77,6 +80,7 @@ def save_checkpoint(path: Path, model: WorldModel, optimizer: torch.optim.Optimi
         "model_config": to_dict(model.cfg),
         "best_test_loss": float(best_test_loss),
         "test_loss": float(test_loss),
+        "partial_epoch": partial_epoch or {"sums": {}, "n": 0},
     }
     with atomic_write(path) as f:
         torch.save(blob, f)

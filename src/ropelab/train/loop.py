@@ -41,6 +41,8 @@ log = get_logger(__name__)
 FIGURE_SAMPLES = 16  # test transitions in the fixed figure batch
 # child_seed keys: model init (same on every rank), per-rank RNG streams, DataLoader generator
 INIT_KEY, RANK_KEY, LOADER_KEY = 0, 1, 2
+RESUME_KEYS = {"model", "optimizer", "epoch", "step", "batch_in_epoch", "rng", "method",
+               "best_test_loss", "partial_epoch"}
 
 
 def lr_at(step: int, tcfg: TrainConfig) -> float:
@@ -84,19 +86,22 @@ def build_datasets(model: WorldModel, data_dir: Path) -> dict[str, Dataset]:
 
 
 def batch_indices(ds: Dataset, batch_size: int, info: distributed.DistInfo, *, epoch: int,
-                  seed: int, shuffle: bool) -> list[list[int]]:
+                  seed: int, drop_last: bool) -> list[list[int]]:
     """This rank's batches for `epoch`: a DistributedSampler permutation cut into batches.
 
     Every rank gets the same number of equal-sized batches (the sampler pads), which the
-    cross-rank gather of negatives needs. Training drops a last partial batch when there is a
-    full one (fewer negatives would make that step's loss incomparable).
+    cross-rank gather of negatives needs. Shuffled also for the test split (with a fixed
+    epoch): consecutive transitions share frames (o_{t+1} of one is o_t of the next), so an
+    unshuffled batch would hand each row an exact copy of its positive as a negative.
+    Training drops a last partial batch when there is a full one (fewer negatives would make
+    that step's loss incomparable).
     """
     sampler = DistributedSampler(ds, num_replicas=info.world_size, rank=info.rank,
-                                 shuffle=shuffle, seed=seed)
+                                 shuffle=True, seed=seed)
     sampler.set_epoch(epoch)
     idx = list(sampler)
     batches = [idx[i:i + batch_size] for i in range(0, len(idx), batch_size)]
-    if shuffle and len(batches) > 1 and len(batches[-1]) < batch_size:
+    if drop_last and len(batches) > 1 and len(batches[-1]) < batch_size:
         batches.pop()
     return batches
 
@@ -215,6 +220,7 @@ class _Trainer:
         step_fn = distributed.wrap(self.loss_module, info, device)
         self.step_fn = torch.compile(step_fn) if cfg.train.compile else step_fn
         self.epoch = self.step = self.skip = 0
+        self.partial = _Mean()  # train sums of the epoch in progress (saved on interrupt)
         self.best = math.inf
         self.rows: list[dict[str, Any]] = []
         rank_seed = child_seed(cfg.train.seed, RANK_KEY, info.rank)
@@ -234,7 +240,12 @@ class _Trainer:
         self.figure_batch = self._figure_batch()
 
     def _restore(self) -> None:
-        ckpt = load_checkpoint(checkpoint_path(self.out, "last"), map_location=self.device)
+        path = checkpoint_path(self.out, "last")
+        ckpt = load_checkpoint(path, map_location=self.device)
+        missing = RESUME_KEYS - set(ckpt)
+        if missing:
+            raise UserError(f"--resume: {path} lacks {sorted(missing)} (written by another "
+                            "ropelab version); start a new run")
         if ckpt["method"] != self.cfg.model.method:
             raise UserError(f"--resume: {self.out} holds a {ckpt['method']!r} checkpoint, "
                             f"not {self.cfg.model.method!r}")
@@ -242,6 +253,7 @@ class _Trainer:
         self.optimizer.load_state_dict(ckpt["optimizer"])
         self.epoch, self.step, self.skip = ckpt["epoch"], ckpt["step"], ckpt["batch_in_epoch"]
         self.best = ckpt["best_test_loss"]
+        self.partial = _Mean(dict(ckpt["partial_epoch"]["sums"]), ckpt["partial_epoch"]["n"])
         self.rows = [r for r in read_metrics_csv(self.out / "metrics.csv")
                      if r["epoch"] <= self.epoch]
         # Other ranks' RNG streams are not saved (only rank 0 writes): they restart from a
@@ -281,11 +293,11 @@ class _Trainer:
     def _epoch(self, epoch: int, stop: _StopSignal, tb: Any) -> None:
         t0 = time.perf_counter()
         batches = batch_indices(self.data["train"], self.tcfg.batch_size, self.info,
-                                epoch=epoch, seed=self.tcfg.seed, shuffle=True)
+                                epoch=epoch, seed=self.tcfg.seed, drop_last=True)
         if self.tcfg.max_steps_per_epoch > 0:
             batches = batches[:self.tcfg.max_steps_per_epoch]
         done, self.skip = self.skip, 0
-        mean = _Mean()
+        mean, self.partial = self.partial, _Mean()  # a mid-epoch resume carries its sums
         bar = tqdm(_loader(self.data["train"], batches[done:], self.tcfg, epoch),
                    total=len(batches), initial=done, desc=f"epoch {epoch}/{self.tcfg.epochs}",
                    disable=not self.info.is_main, leave=False, dynamic_ncols=True)
@@ -301,6 +313,7 @@ class _Trainer:
             bar.set_postfix(loss=f"{loss:.3f}", acc=f"{metrics.get('accuracy', math.nan):.3f}",
                             tps=f"{rate:.0f}", refresh=False)
             if stopping:
+                self.partial = mean
                 self._save("last", epoch - 1, done)
                 self._exit(stop.signum)
         bar.close()
@@ -311,7 +324,7 @@ class _Trainer:
             raise UserError(f"test loss is {test_row['loss']} after epoch {epoch} (step "
                             f"{self.step}); kept the last good checkpoint "
                             f"{checkpoint_path(self.out, 'last')}; try a lower --lr")
-        self.epoch = epoch
+        self.epoch, self.partial = epoch, _Mean()
         self._write_figure(epoch)
         self._log_epoch(epoch, train_row, test_row, seconds, tb)
         if test_row["loss"] < self.best:
@@ -360,10 +373,13 @@ class _Trainer:
 
     @torch.no_grad()
     def evaluate(self) -> dict[str, float]:
-        """Sample-weighted test loss and metrics over the whole test split (all ranks)."""
+        """Sample-weighted test loss and metrics over the whole test split (all ranks).
+
+        The same shuffled test batches every epoch (a fixed sampler epoch), so epochs compare.
+        """
         ds = self.data["test"]
         batches = batch_indices(ds, self.tcfg.batch_size, self.info, epoch=0,
-                                seed=self.tcfg.seed, shuffle=False)
+                                seed=self.tcfg.seed, drop_last=False)
         mean = _Mean()
         self.model.eval()
         for batch in _loader(ds, batches, self.tcfg, 0):
@@ -380,7 +396,8 @@ class _Trainer:
         if self.info.is_main:
             save_checkpoint(checkpoint_path(self.out, which), self.model, self.optimizer,
                             epoch=epoch, step=self.step, batch_in_epoch=batch_in_epoch,
-                            best_test_loss=self.best, test_loss=test_loss)
+                            best_test_loss=self.best, test_loss=test_loss,
+                            partial_epoch={"sums": self.partial.sums, "n": self.partial.n})
 
     def _write_figure(self, epoch: int) -> None:
         """The method's figure on the fixed test batch (called on every rank: it may gather)."""

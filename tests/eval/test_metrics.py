@@ -1,0 +1,49 @@
+"""Metrics: geom error (ordering-symmetric), mask IoU and XOR."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ropelab.eval import geom_error, mask_iou, mask_xor
+
+ROPE = (255, 222, 173)  # CFM's rope colour, above the mask threshold
+TABLE = (46, 139, 87)  # CFM's table colour, below it
+
+
+def _image(mask: np.ndarray) -> np.ndarray:
+    image = np.empty(mask.shape + (3,), dtype=np.uint8)
+    image[:] = TABLE
+    image[mask] = ROPE
+    return image
+
+
+def test_geom_error_symmetric_and_additive():
+    rng = np.random.default_rng(0)
+    links = rng.uniform(-0.2, 0.2, size=(25, 2))
+    assert geom_error(links, links) == 0.0
+    assert geom_error(links[::-1], links) == 0.0  # the reversed ordering is the same rope
+    shifted = links + np.array([0.01, 0.0])
+    assert geom_error(shifted, links) == pytest.approx(25 * 0.01)
+    other = rng.uniform(-0.2, 0.2, size=(25, 2))
+    assert geom_error(other, links) == pytest.approx(geom_error(links, other))
+    forward = np.linalg.norm(other - links, axis=1).sum()
+    assert geom_error(other, links) <= forward
+
+
+def test_geom_error_rejects_bad_shapes():
+    with pytest.raises(ValueError, match="geom_error"):
+        geom_error(np.zeros((25, 2)), np.zeros((24, 2)))
+
+
+def test_mask_iou_and_xor():
+    a = np.zeros((8, 8), dtype=bool)
+    b = np.zeros((8, 8), dtype=bool)
+    a[2, 1:5] = True  # 4 pixels
+    b[2, 3:7] = True  # 4 pixels, 2 shared
+    assert mask_iou(_image(a), _image(b)) == pytest.approx(2 / 6)
+    assert mask_xor(_image(a), _image(b)) == 4
+    assert mask_iou(_image(a), _image(a)) == 1.0 and mask_xor(_image(a), _image(a)) == 0
+    empty = _image(np.zeros((8, 8), dtype=bool))
+    assert mask_iou(empty, empty) == 1.0
+    assert mask_iou(_image(a), empty) == 0.0
