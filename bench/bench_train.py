@@ -43,7 +43,8 @@ from ropelab.utils.device import resolve_device  # noqa: E402
 
 BATCH = 128  # paper batch size
 SEQ_T = 10  # actions per trajectory (paper): 11 frames -> 10 transitions
-SEQ_B = math.ceil(BATCH / SEQ_T)  # 13 trajectories = 130 transitions per encode-once step
+SEQ_B = BATCH // SEQ_T  # 12 trajectories = 120 transitions per encode-once step (the trainer's
+# rule for sequence batches: train.loop.batch_rows)
 CPU = resolve_device("cpu")
 
 
@@ -155,25 +156,34 @@ def _test_rows(run: Path) -> list[dict]:
     return [r for r in read_metrics_csv(run / "metrics.csv") if r["split"] == "test"]
 
 
+# Remedies for the contrastive start compared by `--study start` (name -> config overrides).
+START_VARIANTS = {
+    "warm-up 0 (default)": {"warmup_steps": 0},
+    "warm-up 200": {"warmup_steps": 200},
+    "mlp dynamics, warm-up 0": {"dynamics": "mlp", "warmup_steps": 0},
+}
+
+
 def study_start(data: Path, epochs: int, seeds: int, method: str) -> str:
-    """Warm-up 0 vs the default: steps until the loss leaves chance, largest step loss."""
+    """Remedies for the collapsed start: steps until the loss leaves chance, largest step loss."""
     from ropelab.train import train
 
     chance = math.log(BATCH)
     lines = [f"{method}, batch {BATCH}, {epochs} epochs on {data}; chance loss ln {BATCH} = "
              f"{chance:.2f}. 'leaves chance': first step with loss < ln {BATCH} - 0.5.", "",
-             "| warm-up steps | seed | leaves chance (step) | max step loss | "
-             "test acc per epoch |", "|---:|---:|---:|---:|---|"]
-    for warmup in (0, TrainConfig.warmup_steps):
+             "| start | seed | leaves chance (step) | max step loss | "
+             "test acc per epoch |", "|---|---:|---:|---:|---|"]
+    for name, over in START_VARIANTS.items():
+        model_over = {k: v for k, v in over.items() if k != "warmup_steps"}
         for seed in range(seeds):
-            cfg = Config(model=ModelConfig(method=method), train=TrainConfig(
-                epochs=epochs, seed=seed, warmup_steps=warmup, figure_every=0))
+            cfg = Config(model=ModelConfig(method=method, **model_over), train=TrainConfig(
+                epochs=epochs, seed=seed, warmup_steps=over["warmup_steps"], figure_every=0))
             with tempfile.TemporaryDirectory() as tmp:
                 run = train(cfg, data, Path(tmp) / "run")
                 losses, rows = _step_losses(run), _test_rows(run)
             left = next((i + 1 for i, v in enumerate(losses) if v < chance - 0.5), None)
             accs = " ".join(f"{r['accuracy']:.2f}" for r in rows)
-            lines.append(f"| {warmup} | {seed} | {left or 'never'} | {max(losses):.2f} | "
+            lines.append(f"| {name} | {seed} | {left or 'never'} | {max(losses):.2f} | "
                          f"{accs} |")
     return "\n".join(lines)
 
@@ -210,8 +220,8 @@ def study_encode_once(data: Path, epochs: int, seeds: int, method: str,
              "|---|---:|---:|---:|---:|"]
     for once in (False, True):
         for seed in range(seeds):
-            # Equal transitions per step: with encode_once a batch counts trajectories.
-            batch = SEQ_B if once else BATCH
+            # batch_size counts transitions; the trainer makes it SEQ_B windows (batch_rows).
+            batch = BATCH
             cfg = Config(model=ModelConfig(method=method, encode_once=once),
                          train=TrainConfig(epochs=epochs, seed=seed, figure_every=0,
                                            batch_size=batch, warmup_steps=warmup))

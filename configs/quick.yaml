@@ -1,11 +1,11 @@
-# The whole study (all methods, with and without DR) in about an hour on a 2-core CPU, still
-# showing real learning. Sizes: see docs/results.md ("profiles").
+# The whole study (all five methods, with and without DR) in about an hour on a 2-core CPU,
+# still showing real learning. How the sizes were chosen: see docs/results.md ("Profiles").
 data:
-  trajectories: 600
+  trajectories: 800     # 8,000 transitions per condition
   length: 10
-  test_trajectories: 60
+  test_trajectories: 80
 train:
-  epochs: 5
+  epochs: 4             # ~250 steps of batch 128 per method
   batch_size: 128
 plan:
   candidates: 100

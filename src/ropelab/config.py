@@ -114,7 +114,7 @@ class TrainConfig:
     lr: float = 1e-3  # paper: 1e-3
     weight_decay: float = 1e-6  # paper: 1e-6
     grad_clip: float = 20.0  # gradient-norm clip (CFM)
-    warmup_steps: int = 200  # linear lr warm-up from 0 (stabilises the contrastive start)
+    warmup_steps: int = 0  # linear lr warm-up from 0 (measured: lengthens the contrastive start)
     seed: int = 0  # model init, batch order
     device: str = "auto"  # auto | cpu | cuda
     precision: str = "auto"  # auto | fp32 | bf16 (autocast)

@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from ropelab.config import PROFILE_DIR
+from ropelab.eval.tables import PAPER_GOALS
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, read_json
 
@@ -61,19 +62,18 @@ def _table_section(study: Path, table: str, figures: Path) -> list[str]:
     cmp = compare(dirs)
     paper = paper_numbers(paper_file)
     parts = [f"## {title}\n", markdown_table(cmp.summaries(), paper=paper)]
-    diffs = {}
-    for ref in ("noop", "oracle"):
-        if ref in cmp.results:
-            diffs.update({k: v for k, v in cmp.differences(ref).items()
-                          if k.split(" − ")[0] in PAPER_ROWS})
+    pairs = [(m, ref) for ref in ("noop", "oracle") if ref in cmp.results
+             for m in PAPER_ROWS if m in cmp.results]
     if "ours" in cmp.results and "cfm" in cmp.results:
-        diffs.update({k: v for k, v in cmp.differences("cfm").items() if k.startswith("ours")})
+        pairs.append(("ours", "cfm"))
+    diffs = {f"{a} − {b}": paired_differences(cmp, a, b) for a, b in pairs}
     if diffs:
         parts += ["\nPaired differences of the final geom error on the same episodes (row minus "
                   "reference; negative = the row ends closer to the goal), mean ± 95% CI; **bold**: "
-                  "the interval excludes 0. `− noop`: does the model beat doing nothing? "
-                  "`− oracle`: how far is it from the greedy one-step bound?\n",
-                  paired_table(diffs)]
+                  "the interval excludes 0; *all*: every episode of every goal pooled."
+                  + (" `− noop`: does the model beat doing nothing? `− oracle`: how far is it "
+                     "from the greedy one-step bound?" if table != "table3" else "") + "\n",
+                  paired_table(diffs, goals=PAPER_GOALS + ("all",))]
     if table != "table3":
         from ropelab.eval.report import write_comparison
 
@@ -85,6 +85,24 @@ def _table_section(study: Path, table: str, figures: Path) -> list[str]:
                          f"every 4 actions (rows: methods; last column: the goal).*\n\n"
                          f"![Figure 5]({out.relative_to(study)}/figure5.png)\n")
     return parts
+
+
+def paired_differences(cmp: Any, a: str, b: str) -> dict[str, Any]:
+    """goal (and "all", pooled) -> paired Summary of a's minus b's final geom error."""
+    from ropelab.eval.stats import paired_difference
+
+    out = {}
+    pooled_a: dict[str, float] = {}
+    pooled_b: dict[str, float] = {}
+    for goal in PAPER_GOALS:
+        ea, eb = cmp.final_errors(a, goal), cmp.final_errors(b, goal)
+        if ea and eb:
+            out[goal] = paired_difference(ea, eb)
+            pooled_a.update({f"{goal}/{k}": v for k, v in ea.items()})
+            pooled_b.update({f"{goal}/{k}": v for k, v in eb.items()})
+    if pooled_a:
+        out["all"] = paired_difference(pooled_a, pooled_b)
+    return out
 
 
 def _stages_section(study: Path) -> list[str]:

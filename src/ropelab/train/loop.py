@@ -85,6 +85,15 @@ def build_datasets(model: WorldModel, data_dir: Path) -> dict[str, Dataset]:
     return views
 
 
+def batch_rows(model: WorldModel, batch_size: int) -> int:
+    """Rows per batch: `batch_size` counts transitions for every method, so a sequence method
+    (PlaNet, encode_once) gets batch_size // T windows of T transitions (at least one); every
+    method then sees the same number of transitions per step and of steps per epoch."""
+    if model.data_kind == "sequence":
+        return max(1, batch_size // model.sequence_length())
+    return batch_size
+
+
 def batch_indices(ds: Dataset, batch_size: int, info: distributed.DistInfo, *, epoch: int,
                   seed: int, drop_last: bool) -> list[list[int]]:
     """This rank's batches for `epoch`: a DistributedSampler permutation cut into batches.
@@ -214,6 +223,7 @@ class _Trainer:
         self.dtype = resolve_precision(cfg.train.precision, device)
         self.model = build_model(cfg, device)
         self.data = build_datasets(self.model, data_dir)
+        self.batch_rows = batch_rows(self.model, self.tcfg.batch_size)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.train.lr,
                                           weight_decay=cfg.train.weight_decay)
         self.loss_module = distributed.LossModule(self.model)
@@ -292,7 +302,7 @@ class _Trainer:
 
     def _epoch(self, epoch: int, stop: _StopSignal, tb: Any) -> None:
         t0 = time.perf_counter()
-        batches = batch_indices(self.data["train"], self.tcfg.batch_size, self.info,
+        batches = batch_indices(self.data["train"], self.batch_rows, self.info,
                                 epoch=epoch, seed=self.tcfg.seed, drop_last=True)
         if self.tcfg.max_steps_per_epoch > 0:
             batches = batches[:self.tcfg.max_steps_per_epoch]
@@ -378,7 +388,7 @@ class _Trainer:
         The same shuffled test batches every epoch (a fixed sampler epoch), so epochs compare.
         """
         ds = self.data["test"]
-        batches = batch_indices(ds, self.tcfg.batch_size, self.info, epoch=0,
+        batches = batch_indices(ds, self.batch_rows, self.info, epoch=0,
                                 seed=self.tcfg.seed, drop_last=False)
         mean = _Mean()
         self.model.eval()
