@@ -93,7 +93,8 @@ def bench_episodes(data: Path, run: Path, episodes: int, oracle_actions: int) ->
     return ("| controller | workers | episodes | seconds | episodes/s |\n|---|---|---|---|---|\n"
             + "\n".join(lines) + "\n\nSeconds include starting the worker processes (spawn, "
             "imports, model load), which short runs do not amortise; the load of other jobs on "
-            f"the machine was {os.getloadavg()[0]:.1f} (1-min average) at the end.\n\nOracle (K = 100, 1 process): {per_action:.2f} s per "
+            f"the machine was {os.getloadavg()[0]:.1f} (1-min average) at the end.\n\n"
+            f"Oracle (K = 100, 1 process): {per_action:.2f} s per "
             f"action, i.e. {20 * per_action:.0f} s per 20-action episode (measured over "
             f"{oracle_actions} actions); its results are cached per episode list.")
 

@@ -161,6 +161,8 @@ START_VARIANTS = {
     "warm-up 0 (default)": {"warmup_steps": 0},
     "warm-up 200": {"warmup_steps": 200},
     "mlp dynamics, warm-up 0": {"dynamics": "mlp", "warmup_steps": 0},
+    "latent BatchNorm": {"latent_norm": "batch", "warmup_steps": 0},
+    "latent LayerNorm": {"latent_norm": "layer", "warmup_steps": 0},
 }
 
 

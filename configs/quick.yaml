@@ -1,11 +1,13 @@
 # The whole study (all five methods, with and without DR) in about an hour on a 2-core CPU,
 # still showing real learning. How the sizes were chosen: see docs/results.md ("Profiles").
+# data/train/plan/eval equal the demo's, so a demo study directory is a head start (its
+# stages are reused when you run quick in a copy of it).
 data:
   trajectories: 800     # 8,000 transitions per condition
   length: 10
   test_trajectories: 80
 train:
-  epochs: 4             # ~250 steps of batch 128 per method
+  epochs: 5             # ~310 steps of batch 128 per method
   batch_size: 128
 plan:
   candidates: 100

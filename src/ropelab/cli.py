@@ -26,7 +26,8 @@ class _Parser(argparse.ArgumentParser):
 def _common_config(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="YAML/JSON config or profile name (configs/)")
     p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
-                   dest="overrides", help="override any config field, e.g. --set sim.settle_steps=10")
+                   dest="overrides",
+                   help="override any config field, e.g. --set sim.settle_steps=10")
 
 
 def _positive(kind: type = int) -> Callable[[str], int | float]:
@@ -60,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
         "train contrastive latent dynamics and baselines, plan with MPC, evaluate on paired "
         "episodes and reproduce the paper's tables.",
     )
-    sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True, parser_class=_Parser,
+    sub = parser.add_subparsers(dest="verb", metavar="VERB", required=True,
+                                parser_class=_Parser,
                                 help=f"one of: {VERBS}")
 
     p = sub.add_parser("collect", help="collect a data set of random pick-and-drag trajectories",

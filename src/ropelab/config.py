@@ -97,6 +97,8 @@ class ModelConfig:
     z_dim: int = 8  # latent size (CFM rope: 8)
     dynamics: str = "reparam_w_tanh"  # linear | mlp | reparam_w_tanh (CFM's best for rope)
     hidden: int = 64  # hidden width of MLP dynamics
+    latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
+    # (measured: makes the contrastive start robust; docs/training.md)
     negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
     encode_once: bool = False  # encode each distinct frame once (needs sequence batches)
     sequence_length: int = 10  # window length T for sequence methods (PlaNet)
@@ -251,7 +253,8 @@ def load_profile(name_or_path: str) -> Config:
     if not path.suffix:
         path = PROFILE_DIR / f"{name_or_path}.yaml"
         if not path.is_file():
-            known = sorted(p.stem for p in PROFILE_DIR.glob("*.yaml") if not p.stem.startswith("table"))
+            known = sorted(p.stem for p in PROFILE_DIR.glob("*.yaml")
+                           if not p.stem.startswith("table"))
             raise UserError(f"unknown profile {name_or_path!r}; known: {', '.join(known)}")
     return load_config(path)
 

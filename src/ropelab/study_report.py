@@ -69,8 +69,8 @@ def _table_section(study: Path, table: str, figures: Path) -> list[str]:
     diffs = {f"{a} − {b}": paired_differences(cmp, a, b) for a, b in pairs}
     if diffs:
         parts += ["\nPaired differences of the final geom error on the same episodes (row minus "
-                  "reference; negative = the row ends closer to the goal), mean ± 95% CI; **bold**: "
-                  "the interval excludes 0; *all*: every episode of every goal pooled."
+                  "reference; negative = the row ends closer to the goal), mean ± 95% CI; "
+                  "**bold**: the interval excludes 0; *all*: every episode of every goal pooled."
                   + (" `− noop`: does the model beat doing nothing? `− oracle`: how far is it "
                      "from the greedy one-step bound?" if table != "table3" else "") + "\n",
                   paired_table(diffs, goals=PAPER_GOALS + ("all",))]

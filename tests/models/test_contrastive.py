@@ -189,3 +189,25 @@ def test_ddp_gathers_negatives_with_gradients(tmp_path):
     for i, p in enumerate(model.parameters()):  # DDP averages the ranks' gradients
         avg = sum(r["grad"][i] for r in res) / world
         assert torch.allclose(avg, p.grad, rtol=1e-3, atol=1e-6)
+
+
+@pytest.mark.parametrize("norm", ["layer", "batch", "none"])
+def test_latent_norm_options(norm):
+    model = _model(latent_norm=norm).train()
+    z = model.encode(_transitions(8)["obs"]).detach()
+    if norm == "layer":  # every latent: zero mean, unit variance over its entries
+        assert torch.allclose(z.mean(-1), torch.zeros(8), atol=1e-4)
+        var = z.var(-1, unbiased=False)  # v / (v + eps): below 1 while the raw spread is tiny
+        assert (var <= 1 + 1e-4).all() and (var > 0.1).all()
+        assert torch.cdist(z, z).max() > 0.1  # vs < 0.01 raw: the scale is fixed from step 0
+    elif norm == "batch":  # every entry: zero mean, unit variance over the batch
+        assert torch.allclose(z.mean(0), torch.zeros(z.shape[1]), atol=1e-4)
+    else:  # the paper's encoder: the collapsed start, all latents nearly equal
+        assert torch.cdist(z, z).max() < 0.1
+
+
+def test_unknown_latent_norm_is_a_user_error():
+    from ropelab.utils.errors import UserError
+
+    with pytest.raises(UserError, match="latent_norm"):
+        _model(latent_norm="group")

@@ -20,6 +20,17 @@ set contains copies of a row's own frames: a candidate is dropped for a row when
 own current frame or its positive frame (matched by frame identity, not by value), so that the
 positive never competes with itself. Rows therefore have B T - 2 or B T - 1 negatives.
 
+The start (`ModelConfig.latent_norm`, a departure from the paper, on by default): at
+initialisation both encoders map every rope image to almost the same latent (median pairwise
+squared distance ~1e-6: the rope covers a few % of the pixels), so every score exp(-d^2) is ~1
+and the loss sits at ln(K+1); Adam then grows the spread at full speed until it overshoots, and
+the loss spikes (to ~1,000 for the ResNet) before, if at all, it learns. A LayerNorm without
+affine parameters on the encoder's output (each latent: zero mean, unit variance over its z_dim
+entries) fixes the latent scale whatever the upstream weights: measured on 3,000 transitions,
+`ours` left chance at step 13 instead of never within 92 steps (docs/training.md, which also
+lists the remedies that did not work: lr warm-up, a data-dependent scale). "none" is the
+paper's and CFM's exact encoder; "batch" (BatchNorm, no affine) also works but more slowly.
+
 Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = squared L2 in latent.
 The loss is computed in float32 whatever the autocast: encoders end in a float32 linear layer,
 and the (tiny) forward model runs with autocast off.
@@ -41,6 +52,10 @@ from ropelab.utils.errors import UserError
 
 ACTION_DIM = 4  # (u, v, dx, dy): docs/architecture.md
 NEGATIVES = ("current", "next")
+# Optional normalisation of the latent (ModelConfig.latent_norm; not in the paper, see docstring)
+LATENT_NORMS = {"none": lambda d: torch.nn.Identity(),
+                "batch": lambda d: torch.nn.BatchNorm1d(d, affine=False),
+                "layer": lambda d: torch.nn.LayerNorm(d, elementwise_affine=False)}
 
 # (z_t, z_next, action, frame id of o_t, frame id of o_{t+1}, frames per rank) for the loss
 _Encoded = tuple[Tensor, Tensor, Tensor, Tensor, Tensor, int]
@@ -61,6 +76,9 @@ class ContrastiveModel(WorldModel):
         if cfg.negatives not in NEGATIVES:
             raise UserError(f"unknown negatives {cfg.negatives!r}: use current or next")
         self.encoder = build_encoder(encoder, cfg.z_dim)
+        if cfg.latent_norm not in LATENT_NORMS:
+            raise UserError(f"unknown latent_norm {cfg.latent_norm!r}: use none, batch or layer")
+        self.latent_norm = LATENT_NORMS[cfg.latent_norm](cfg.z_dim)
         self.dynamics = build_dynamics(cfg.dynamics, cfg.z_dim, ACTION_DIM, cfg.hidden)
         if cfg.encode_once:
             self.data_kind = "sequence"  # instance attribute shadows the ClassVar (see above)
@@ -68,7 +86,7 @@ class ContrastiveModel(WorldModel):
     # ---- planner interface ------------------------------------------------------------
     def encode(self, obs_uint8: Tensor) -> Tensor:
         """(B, 64, 64, 3) uint8 -> (B, z_dim) float32."""
-        return self.encoder(obs_to_float(obs_uint8))
+        return self.latent_norm(self.encoder(obs_to_float(obs_uint8)))
 
     def predict(self, latent: Tensor, action: Tensor) -> Tensor:
         """(B, z_dim), (B, 4) -> (B, z_dim), in float32 with autocast off."""
