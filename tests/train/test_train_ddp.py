@@ -47,5 +47,9 @@ def test_torchrun_two_cpu_ranks_match_one_process(tiny_dataset, tmp_path):
     assert a["train"] == pytest.approx(b["train"], rel=1e-5)
     assert a["test"] == pytest.approx(b["test"], rel=1e-3)
     wa, wb = (load_checkpoint(checkpoint_path(r, "last"))["model"] for r in (ddp, single))
-    # Adam's first step is +-lr (1e-3) per weight; summation order moves a few by ~1e-5.
-    assert all(torch.allclose(wa[k], wb[k], atol=1e-4) for k in wa)
+    # Adam's first step is ~ +-lr (1e-3) per weight, g / (|g| + eps): where a gradient is ~0
+    # (the latent LayerNorm makes some exactly-balanced ones), summation order can flip its
+    # sign. So: no weight moves by more than one such flip, and almost all agree to 1e-5.
+    diffs = torch.cat([(wa[k].float() - wb[k].float()).abs().flatten() for k in wa])
+    assert diffs.max() <= 2.1e-3
+    assert (diffs > 1e-5).float().mean() < 1e-3, (diffs > 1e-5).float().mean()
