@@ -41,7 +41,7 @@ import numpy as np
 
 from ropelab.config import DataConfig, RandomizationConfig, SimConfig, config_hash, from_dict
 from ropelab.utils.errors import UserError
-from ropelab.utils.io import read_json, sha256_file, write_json
+from ropelab.utils.io import fsync_path, read_json, sha256_file, write_json
 
 FORMAT = "ropelab-rope-v1"
 MANIFEST = "manifest.json"
@@ -125,14 +125,6 @@ def check_config_match(manifest: dict[str, Any], config: dict[str, Any], where: 
                     "use the same flags to --resume, or a new --out")
 
 
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def make_temp_shard(split_dir: Path, name: str) -> Path:
     """Create the temporary directory a shard is written into before its rename."""
     split_dir.mkdir(parents=True, exist_ok=True)
@@ -171,11 +163,11 @@ def write_shard(tmp: Path, final: Path, arrays: dict[str, np.ndarray], dr: list 
     sha[DR_FILE] = sha256_file(dr_path)
     entry = {**entry, "sha256": sha}
     write_json(tmp / SHARD_META, entry)
-    _fsync(tmp)
+    fsync_path(tmp)
     if final.exists():  # a stale copy (e.g. not in the manifest): replace it
         shutil.rmtree(final)
     os.replace(tmp, final)
-    _fsync(final.parent)
+    fsync_path(final.parent)
     return entry
 
 
