@@ -41,7 +41,7 @@ import numpy as np
 
 from ropelab.config import DataConfig, RandomizationConfig, SimConfig, config_hash, from_dict
 from ropelab.utils.errors import UserError
-from ropelab.utils.io import fsync_path, read_json, sha256_file, write_json
+from ropelab.utils.io import fsync_path, read_json, read_user_json, sha256_file, write_json
 
 FORMAT = "ropelab-rope-v1"
 MANIFEST = "manifest.json"
@@ -95,13 +95,8 @@ def expected_shapes(manifest: dict[str, Any], n: int) -> dict[str, tuple[tuple[i
 def read_manifest(root: Path) -> dict[str, Any]:
     """The manifest of data set `root`; UserError if `root` is not a ropelab data set."""
     path = Path(root) / MANIFEST
-    if not path.is_file():
-        raise UserError(f"{root} is not a ropelab data set (no {MANIFEST}); "
-                        "create one with `ropelab collect --out DIR`")
-    try:
-        manifest = read_json(path)
-    except (OSError, json.JSONDecodeError) as e:
-        raise UserError(f"{path} is unreadable ({e}); recollect or restore it") from None
+    manifest = read_user_json(path, f"{root} is not a ropelab data set (no {MANIFEST}); "
+                                    "create one with `ropelab collect --out DIR`")
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise UserError(f"{path}: not a {FORMAT} manifest")
     return manifest

@@ -32,7 +32,7 @@ from PIL import Image
 
 from ropelab.config import EvalConfig, RandomizationConfig, SimConfig, from_dict, to_dict
 from ropelab.utils.errors import UserError
-from ropelab.utils.io import read_json, write_json
+from ropelab.utils.io import read_user_json, write_json
 from ropelab.utils.seeding import child_seed, make_rng
 
 FORMAT = "ropelab-episodes-v1"
@@ -205,12 +205,7 @@ def save_episodes(path: Path, eset: EpisodeSet) -> Path:
 def load_episodes(path: Path) -> EpisodeSet:
     """Read an `episodes.json`; UserError if it is missing, foreign or was edited."""
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"episodes file not found: {path}")
-    try:
-        d = read_json(path)
-    except (OSError, json.JSONDecodeError) as e:
-        raise UserError(f"{path} is not readable JSON ({e})") from None
+    d = read_user_json(path, f"episodes file not found: {path}")
     if not isinstance(d, dict) or d.get("format") != FORMAT:
         raise UserError(f"{path} is not a {FORMAT} episode list (written by ropelab eval)")
     meta = {k: v for k, v in d.items() if k not in ("format", "digest", "sim", "episodes")}

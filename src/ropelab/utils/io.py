@@ -82,6 +82,19 @@ def read_json(path: str | os.PathLike) -> Any:
         return json.load(f)
 
 
+def read_user_json(path: str | os.PathLike, missing: str) -> Any:
+    """Read a JSON file a user pointed at: UserError(`missing`) if absent, UserError if corrupt."""
+    from ropelab.utils.errors import UserError
+
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(missing)
+    try:
+        return read_json(path)
+    except (OSError, json.JSONDecodeError) as e:
+        raise UserError(f"{path} is not readable JSON ({e})") from None
+
+
 def _json_default(obj: Any) -> Any:
     import numpy as np
 
