@@ -2,20 +2,25 @@
 
 Default: for each method, time optimizer steps at batch 128 under
   plain    fp32 NCHW, written as CFM's reference loop does it (o_t and o_{t+1} encoded in two
-           separate encoder calls, NCHW tensors, the same encoder and dynamics modules)
+           separate encoder calls, NCHW tensors, the same encoder and dynamics modules), on
+           glibc's default heap: the baseline of every ratio
+  then, with freed memory kept in the heap as the trainer does on CPU (utils/heap.py):
   fp32     the trainer's hot path (`train.loop.forward_backward` + Adam), fp32
   bf16     ... with bf16 autocast, weights NCHW
-  bf16+CL  ... and channels_last weights
+  bf16+CL  ... and channels_last weights (also timed on the default heap, to isolate the heap)
   +compile ... and torch.compile
   +encode_once  bf16+CL with a model built with encode_once=True on sequence batches
-           (13 trajectories x 11 frames -> 130 transitions per step)
+           (12 trajectories x 11 frames -> 120 transitions per step)
 and write section "train" of docs/benchmarks.md. Images are random uint8 (throughput does
 not depend on content). `--steps` sets the timed steps per configuration.
 
+`--study compile`: why torch.compile is slower on this CPU. Times eager against compiled for
+the element-wise pieces of the encoders at their real sizes, and writes section "compile".
+
 `--study start --data DIR`: the contrastive start (chance plateau and spikes) under lr warm-up
 0 vs TrainConfig's default, over seeds, through the real trainer; prints a Markdown table.
-`--study encode_once --data DIR`: test accuracy of cfm trained with and without encode_once,
-both scored on the same transition test batches; prints a Markdown table.
+`--study encode_once --data DIR`: test accuracy of a method trained with and without
+encode_once, both scored on the same transition test batches; prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -33,13 +38,15 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.common import write_section  # noqa: E402
-from ropelab.config import Config, ModelConfig, TrainConfig, from_dict  # noqa: E402
+from ropelab.config import Config, ModelConfig, PlanConfig, TrainConfig, from_dict  # noqa: E402
 from ropelab.models.base import WorldModel  # noqa: E402
+from ropelab.models.encoders import LEAKY_SLOPE as LEAKY  # noqa: E402
 from ropelab.models.losses import info_nce_with_accuracy  # noqa: E402
 from ropelab.models.registry import build_method  # noqa: E402
 from ropelab.train.distributed import LossModule  # noqa: E402
 from ropelab.train.loop import forward_backward  # noqa: E402
 from ropelab.utils.device import resolve_device  # noqa: E402
+from ropelab.utils.heap import keep_freed_memory  # noqa: E402
 
 BATCH = 128  # paper batch size
 SEQ_T = 10  # actions per trajectory (paper): 11 frames -> 10 transitions
@@ -89,55 +96,133 @@ def _rate(step, transitions: int, steps: int) -> float:
     return transitions * steps / (time.perf_counter() - t0)
 
 
-def bench_method(method: str, steps: int) -> dict[str, float]:
-    """transitions/s per configuration for one method."""
+def _trainer_step(model: WorldModel, batch: dict[str, torch.Tensor], dtype: torch.dtype,
+                  compile_: bool = False):
+    """One step of the trainer's hot path (`forward_backward` + Adam) on a fixed batch."""
+    loss_fn = LossModule(model)
+    if compile_:
+        loss_fn = torch.compile(loss_fn)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+    def step():
+        forward_backward(loss_fn, batch, model, opt, 1e-4, TrainConfig.grad_clip, CPU, dtype)
+        opt.step()
+    return step
+
+
+def _model(method: str, channels_last: bool, **overrides) -> WorldModel:
+    torch.manual_seed(0)
+    model = build_method(method, **overrides)
+    return model.to(memory_format=torch.channels_last) if channels_last else model
+
+
+PLAIN = "plain fp32 NCHW (CFM loop)"
+KEEP = "keep freed memory"  # utils.heap.keep_freed_memory, as the trainer runs on CPU
+DEFAULT_HEAP = "bf16 + channels_last, glibc's default heap"
+
+
+def bench_methods(methods: tuple[str, ...], steps: int) -> dict[str, dict[str, float]]:
+    """transitions/s per configuration and method.
+
+    The allocator setting is process-wide and cannot be undone, so the rows on glibc's default
+    heap (the baseline among them: CFM's loop runs on it) come first, then the allocator is
+    switched as the trainer does and the trainer's configurations follow.
+    """
     gen = torch.Generator().manual_seed(0)
     tb, sb = _transition_batch(gen, BATCH), _sequence_batch(gen)
-    rates: dict[str, float] = {}
-
-    def trainer_step(model, loss_fn, dtype, batch):
+    rates: dict[str, dict[str, float]] = {m: {} for m in methods}
+    for m in methods:
+        model = _model(m, False)
         opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-
-        def step():
-            forward_backward(loss_fn, batch, model, opt, 1e-4, TrainConfig.grad_clip, CPU, dtype)
-            opt.step()
-        return step
-
-    torch.manual_seed(0)
-    model = build_method(method)
-    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-    rates["plain fp32 NCHW (CFM loop)"] = _rate(lambda: _plain_step(model, opt, tb), BATCH, steps)
-    for name, dtype, cl, comp in (("fp32", torch.float32, False, False),
-                                  ("bf16", torch.bfloat16, False, False),
-                                  ("bf16 + channels_last", torch.bfloat16, True, False),
-                                  ("bf16 + channels_last + compile", torch.bfloat16, True, True)):
-        torch.manual_seed(0)
-        model = build_method(method)
-        if cl:
-            model = model.to(memory_format=torch.channels_last)
-        loss_fn = LossModule(model)
-        if comp:
-            loss_fn = torch.compile(loss_fn)
-        rates[name] = _rate(trainer_step(model, loss_fn, dtype, tb), BATCH, steps)
-    torch.manual_seed(0)
-    model = build_method(method, encode_once=True).to(memory_format=torch.channels_last)
-    rates["bf16 + channels_last + encode_once"] = _rate(
-        trainer_step(model, LossModule(model), torch.bfloat16, sb), SEQ_B * SEQ_T, steps)
+        rates[m][PLAIN] = _rate(lambda: _plain_step(model, opt, tb), BATCH, steps)
+        rates[m][DEFAULT_HEAP] = _rate(_trainer_step(_model(m, True), tb, torch.bfloat16),
+                                       BATCH, steps)
+    if not keep_freed_memory():
+        raise SystemExit("bench_train: glibc's mallopt is unavailable; the trainer's rows "
+                         "would not be the trainer's")
+    for m in methods:
+        model = _model(m, False)
+        opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+        rates[m][f"plain, {KEEP}"] = _rate(lambda: _plain_step(model, opt, tb), BATCH, steps)
+        for name, dtype, cl, comp in (("fp32", torch.float32, False, False),
+                                      ("bf16", torch.bfloat16, False, False),
+                                      ("bf16 + channels_last", torch.bfloat16, True, False),
+                                      ("bf16 + channels_last + compile", torch.bfloat16, True,
+                                       True)):
+            rates[m][f"{name}, {KEEP}"] = _rate(_trainer_step(_model(m, cl), tb, dtype, comp),
+                                                BATCH, steps)
+        rates[m][f"bf16 + channels_last + encode_once, {KEEP}"] = _rate(
+            _trainer_step(_model(m, True, encode_once=True), sb, torch.bfloat16),
+            SEQ_B * SEQ_T, steps)
     return rates
 
 
 def run_throughput(steps: int) -> str:
-    results = {m: bench_method(m, steps) for m in ("ours", "cfm")}
+    methods = ("ours", "cfm")
+    results = bench_methods(methods, steps)
     names = list(results["ours"])
     lines = ["Training throughput, transitions/s at batch 128 (Adam step included; "
              f"{steps} timed steps after {WARMUP_STEPS} warm-up steps; torch threads "
-             f"{torch.get_num_threads()}). Ratio: against the plain loop of the same method.", "",
+             f"{torch.get_num_threads()}). Ratio: against the plain loop of the same method "
+             "(first row). Rows marked 'keep freed memory' run with the allocator setting the "
+             "trainer uses on CPU (`utils/heap.py`); the first two rows run on glibc's default "
+             "heap, as CFM's loop does.", "",
              "| configuration | ours | ratio | cfm | ratio |", "|---|---:|---:|---:|---:|"]
+    o, c = results["ours"], results["cfm"]
     for n in names:
-        o, c = results["ours"], results["cfm"]
-        first = names[0]
-        lines.append(f"| {n} | {o[n]:.1f} | {o[n] / o[first]:.2f}x | {c[n]:.1f} | "
-                     f"{c[n] / c[first]:.2f}x |")
+        lines.append(f"| {n} | {o[n]:.1f} | {o[n] / o[PLAIN]:.2f}x | {c[n]:.1f} | "
+                     f"{c[n] / c[PLAIN]:.2f}x |")
+    return "\n".join(lines)
+
+
+# ---- why compile is slower here ---------------------------------------------------------
+def _ms(fn, reps: int = 5) -> float:
+    for _ in range(2):
+        fn()
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fn()
+    return (time.perf_counter() - t0) / reps * 1e3
+
+
+def study_compile() -> str:
+    """Eager vs torch.compile for the encoders' element-wise ops, at a training step's sizes.
+
+    The stem activation of `ours` (256 frames: o_t and o_{t+1} of batch 128; 64 channels at
+    64 x 64; bf16, channels_last) goes through LeakyReLU and max-pool forward and backward; the
+    bool mask is what autograd saves for LeakyReLU's backward.
+    """
+    import torch.nn.functional as F
+
+    gen = torch.Generator().manual_seed(0)
+    x = torch.randn(2 * BATCH, 64, 64, 64, generator=gen).to(
+        torch.bfloat16, memory_format=torch.channels_last)
+    xg = x.clone().requires_grad_()
+
+    def leaky_fwd_bwd(t):
+        y = F.leaky_relu(t, LEAKY)
+        y.backward(torch.ones_like(y))
+
+    def pool_fwd_bwd(t):
+        y = F.max_pool2d(t, 3, 2, 1)
+        y.backward(torch.ones_like(y))
+
+    cases = (("bool mask x > 0 (saved for LeakyReLU's backward)", lambda t: t > 0, x),
+             ("LeakyReLU forward", lambda t: F.leaky_relu(t, LEAKY), x),
+             ("LeakyReLU forward + backward", leaky_fwd_bwd, xg),
+             ("max-pool 3/2 forward + backward", pool_fwd_bwd, xg))
+    lines = [f"Eager against `torch.compile` (inductor, default mode) on one bf16 channels_last "
+             f"activation of {tuple(x.shape)} ({x.numel() / 1e6:.1f} M elements), the stem of "
+             f"`ours` in a training step; ms per call, mean of 5 calls after 2 warm-up "
+             f"calls; torch threads {torch.get_num_threads()}.", "",
+             "| operation | eager (ms) | compiled (ms) | compiled / eager |",
+             "|---|---:|---:|---:|"]
+    for name, fn, inp in cases:
+        torch._dynamo.reset()
+        eager = _ms(lambda: fn(inp))
+        compiled_fn = torch.compile(fn)
+        compiled = _ms(lambda: compiled_fn(inp))
+        lines.append(f"| {name} | {eager:.1f} | {compiled:.1f} | {compiled / eager:.2f}x |")
     return "\n".join(lines)
 
 
@@ -210,50 +295,94 @@ def _transition_test_accuracy(run: Path, data: Path) -> tuple[float, float]:
     return tot_loss / n, tot_acc / n
 
 
-def study_encode_once(data: Path, epochs: int, seeds: int, method: str,
-                      warmup: int = 0) -> str:
+def _planning_errors(run: Path, data: Path, episodes: Path, out: Path) -> dict[str, float]:
+    """Final geometric error per episode id: one-step MPC (PlanConfig defaults) with the best
+    checkpoint of `run` on the saved episode list `episodes`."""
+    from ropelab.eval.evaluate import evaluate, load_results
+
+    evaluate(Config(), data, out, run=run, episodes_file=episodes, progress=False)
+    return {r["id"]: r["final_error"] for r in load_results(out)["episodes"]}
+
+
+def study_encode_once(data: Path, epochs: int, seeds: int, method: str, warmup: int = 0,
+                      episodes: Path | None = None) -> str:
+    """Train `method` with and without encode_once over seeds: test accuracy on the same
+    transition batches, and (with `episodes`) planning on the same saved episodes, paired."""
+    from ropelab.eval.stats import paired_difference, summarize
     from ropelab.train import train
 
     lines = [f"{method}, {epochs} epochs on {data}; both scored on the same shuffled transition "
              f"test batches of {BATCH} (127 negatives), best checkpoint; train batches of {BATCH} "
              f"transitions, or {SEQ_B} trajectories = {SEQ_B * SEQ_T} transitions with "
-             f"encode_once; lr warm-up {warmup} steps.", "",
-             "| encode_once | seed | test loss | test accuracy | seconds |",
-             "|---|---:|---:|---:|---:|"]
+             f"encode_once; lr warm-up {warmup} steps."
+             + (f" Planning: one-step MPC, K = {PlanConfig.candidates}, {PlanConfig.actions} "
+                f"actions, on the episodes of {episodes}; final geometric error (m), mean and "
+                "95% CI over episodes." if episodes else ""), "",
+             "| encode_once | seed | test loss | test accuracy | final error (m) | seconds |",
+             "|---|---:|---:|---:|---:|---:|"]
+    errors: dict[tuple[bool, int], dict[str, float]] = {}
     for once in (False, True):
         for seed in range(seeds):
             # batch_size counts transitions; the trainer makes it SEQ_B windows (batch_rows).
-            batch = BATCH
             cfg = Config(model=ModelConfig(method=method, encode_once=once),
                          train=TrainConfig(epochs=epochs, seed=seed, figure_every=0,
-                                           batch_size=batch, warmup_steps=warmup))
+                                           batch_size=BATCH, warmup_steps=warmup))
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.perf_counter()
                 run = train(cfg, data, Path(tmp) / "run")
                 seconds = time.perf_counter() - t0
                 loss, acc = _transition_test_accuracy(run, data)
-            lines.append(f"| {once} | {seed} | {loss:.3f} | {acc:.3f} | {seconds:.0f} |")
+                plan = "-"
+                if episodes is not None:
+                    errors[once, seed] = _planning_errors(run, data, episodes, Path(tmp) / "eval")
+                    s = summarize(list(errors[once, seed].values()))
+                    plan = f"{s.mean:.3f} ± {s.ci95:.3f}"
+            lines.append(f"| {once} | {seed} | {loss:.3f} | {acc:.3f} | {plan} | {seconds:.0f} |")
+    if episodes is not None:
+        lines += ["", "Paired differences of the final error, encode_once minus default "
+                  "(negative: encode_once plans better), mean and 95% CI:", "",
+                  "| seeds | pairs | difference (m) |", "|---|---:|---:|"]
+        pooled = ({}, {})
+        for seed in range(seeds):
+            d = paired_difference(errors[True, seed], errors[False, seed])
+            lines.append(f"| {seed} | {d.n} | {d.mean:+.3f} ± {d.ci95:.3f} |")
+            for side, once in ((0, True), (1, False)):
+                pooled[side].update({f"{seed}/{k}": v for k, v in errors[once, seed].items()})
+        d = paired_difference(*pooled)
+        lines.append(f"| all {seeds} (episode x seed pairs) | {d.n} | {d.mean:+.3f} ± "
+                     f"{d.ci95:.3f} |")
     return "\n".join(lines)
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--steps", type=int, default=4, help="timed steps per configuration")
-    p.add_argument("--study", choices=["start", "encode_once"], help="run a study instead")
+    p.add_argument("--steps", type=int, default=8, help="timed steps per configuration")
+    p.add_argument("--study", choices=["start", "encode_once", "compile"],
+                   help="run a study instead of the throughput table")
     p.add_argument("--data", type=Path, help="data set for --study")
     p.add_argument("--epochs", type=int, default=5, help="epochs per study run")
     p.add_argument("--seeds", type=int, default=2, help="seeds per study setting")
     p.add_argument("--method", default="cfm", help="method for --study")
+    p.add_argument("--episodes", type=Path,
+                   help="--study encode_once: also plan on this saved episodes.json")
     args = p.parse_args()
     if args.study is None:
         md = run_throughput(args.steps)
         print(md)
         write_section("train", md)
         return
+    if args.study == "compile":
+        md = study_compile()
+        print(md)
+        write_section("compile", md)
+        return
     if args.data is None:
-        p.error("--study needs --data")
-    study = study_start if args.study == "start" else study_encode_once
-    print(study(args.data, args.epochs, args.seeds, args.method))
+        p.error(f"--study {args.study} needs --data")
+    if args.study == "start":
+        print(study_start(args.data, args.epochs, args.seeds, args.method))
+    else:
+        print(study_encode_once(args.data, args.epochs, args.seeds, args.method,
+                                episodes=args.episodes))
 
 
 if __name__ == "__main__":

@@ -15,6 +15,13 @@ def test_round_trip_through_yaml(tmp_path):
     assert back.eval.goals == ("90", "0") and back.data.dr is True and back.train.epochs == 3
 
 
+@pytest.mark.parametrize("value, goals", [("90", ("90",)), ("0", ("0",)), ("random", ("random",)),
+                                          ("[45, random]", ("45", "random"))])
+def test_a_single_goal_is_a_one_item_tuple(value, goals):
+    # YAML reads `90` as an int; a tuple field still gets ("90",), as `ropelab eval --goals 90`
+    assert apply_overrides(Config(), [f"eval.goals={value}"]).eval.goals == goals
+
+
 def test_hash_changes_with_any_field():
     a, b = Config(), apply_overrides(Config(), ["sim.settle_steps=3"])
     assert config_hash(a.sim) != config_hash(b.sim)

@@ -193,6 +193,8 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
     if origin is tuple:
         if isinstance(value, str):
             value = [v for v in value.split(",") if v]
+        elif not isinstance(value, (list, tuple)):
+            value = [value]  # one item, e.g. `--goals 90`, which YAML reads as the int 90
         args = tp.__args__
         inner = args[0]
         return tuple(_coerce(inner, v, where) for v in value)

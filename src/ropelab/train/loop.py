@@ -33,6 +33,7 @@ from ropelab.train.checkpoint import checkpoint_path, load_checkpoint, save_chec
 from ropelab.train.curves import plot_curves, read_metrics_csv, write_metrics_csv
 from ropelab.utils.device import autocast, resolve_precision
 from ropelab.utils.errors import UserError
+from ropelab.utils.heap import keep_freed_memory
 from ropelab.utils.log import get_logger
 from ropelab.utils.seeding import child_seed, seed_everything
 
@@ -221,6 +222,8 @@ class _Trainer:
                  info: distributed.DistInfo, device: torch.device) -> None:
         self.cfg, self.tcfg, self.out, self.info, self.device = cfg, cfg.train, out, info, device
         self.dtype = resolve_precision(cfg.train.precision, device)
+        # CPU steps re-allocate large activations every step (utils/heap.py; bench_train.py)
+        self.kept_heap = device.type == "cpu" and keep_freed_memory()
         self.model = build_model(cfg, device)
         self.data = build_datasets(self.model, data_dir)
         self.batch_rows = batch_rows(self.model, self.tcfg.batch_size)
@@ -244,7 +247,7 @@ class _Trainer:
                 "world_size": info.world_size, "device": str(device),
                 "precision": str(self.dtype).removeprefix("torch."),
                 "parameters": sum(p.numel() for p in self.model.parameters()),
-                "data_kind": self.model.data_kind,
+                "data_kind": self.model.data_kind, "keep_freed_memory": self.kept_heap,
                 "transitions": {s: len(d) for s, d in self.data.items()},
             })
         self.figure_batch = self._figure_batch()
