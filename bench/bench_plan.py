@@ -1,6 +1,6 @@
 """Planning-step and evaluation throughput (docs/benchmarks.md section "plan").
 
-Run from the repository root: `python -m bench.bench_plan [--data DIR]`.
+Run: `python bench/bench_plan.py [--data DIR]`.
 
 1. Per registered method (untrained weights: the cost does not depend on their values), on
    CPU with one torch thread (as in an evaluation worker): encoding the current image, scoring
@@ -15,23 +15,26 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
-from bench.common import timeit, write_section
-from ropelab.config import Config, EvalConfig, PlanConfig
-from ropelab.eval.episodes import make_episode_set
-from ropelab.eval.rollout import rollout
-from ropelab.models.registry import build_method, method_names
-from ropelab.plan.controllers import OracleController
-from ropelab.plan.mpc import MPCPlanner
-from ropelab.plan.samplers import sample_candidates
-from ropelab.sim import RopeWorld, goal
-from ropelab.utils.device import resolve_device
-from ropelab.utils.seeding import make_rng
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.common import timeit, write_section  # noqa: E402
+from ropelab.config import Config, EvalConfig, PlanConfig  # noqa: E402
+from ropelab.eval.episodes import make_episode_set  # noqa: E402
+from ropelab.eval.rollout import rollout  # noqa: E402
+from ropelab.models.registry import build_method, method_names  # noqa: E402
+from ropelab.plan.controllers import OracleController  # noqa: E402
+from ropelab.plan.mpc import MPCPlanner  # noqa: E402
+from ropelab.plan.samplers import sample_candidates  # noqa: E402
+from ropelab.sim import RopeWorld, goal  # noqa: E402
+from ropelab.utils.device import resolve_device  # noqa: E402
+from ropelab.utils.seeding import make_rng  # noqa: E402
 
 K = 100  # CFM's candidate count
 TARGET = 20.0  # issue 5: batched scoring >= 20x faster than the one-by-one loop
