@@ -241,17 +241,20 @@ def _test_rows(run: Path) -> list[dict]:
     return [r for r in read_metrics_csv(run / "metrics.csv") if r["split"] == "test"]
 
 
-# Remedies for the contrastive start compared by `--study start` (name -> config overrides).
+# Remedies for the contrastive start compared by `--study start`: key -> (description, model
+# overrides, lr warm-up steps). Each names its latent_norm, so the table does not depend on the
+# current default.
 START_VARIANTS = {
-    "warm-up 0 (default)": {"warmup_steps": 0},
-    "warm-up 200": {"warmup_steps": 200},
-    "mlp dynamics, warm-up 0": {"dynamics": "mlp", "warmup_steps": 0},
-    "latent BatchNorm": {"latent_norm": "batch", "warmup_steps": 0},
-    "latent LayerNorm": {"latent_norm": "layer", "warmup_steps": 0},
+    "none": ("paper encoder (latent_norm none), warm-up 0", {"latent_norm": "none"}, 0),
+    "warmup200": ("paper encoder, warm-up 200", {"latent_norm": "none"}, 200),
+    "mlp": ("paper encoder, mlp dynamics", {"latent_norm": "none", "dynamics": "mlp"}, 0),
+    "batch": ("BatchNorm on the latent", {"latent_norm": "batch"}, 0),
+    "layer": ("LayerNorm on the latent (default)", {"latent_norm": "layer"}, 0),
 }
 
 
-def study_start(data: Path, epochs: int, seeds: int, method: str) -> str:
+def study_start(data: Path, epochs: int, seeds: int, method: str,
+                variants: list[str] | None = None) -> str:
     """Remedies for the collapsed start: steps until the loss leaves chance, largest step loss."""
     from ropelab.train import train
 
@@ -260,11 +263,11 @@ def study_start(data: Path, epochs: int, seeds: int, method: str) -> str:
              f"{chance:.2f}. 'leaves chance': first step with loss < ln {BATCH} - 0.5.", "",
              "| start | seed | leaves chance (step) | max step loss | "
              "test acc per epoch |", "|---|---:|---:|---:|---|"]
-    for name, over in START_VARIANTS.items():
-        model_over = {k: v for k, v in over.items() if k != "warmup_steps"}
+    for key in variants or list(START_VARIANTS):
+        name, model_over, warmup = START_VARIANTS[key]
         for seed in range(seeds):
             cfg = Config(model=ModelConfig(method=method, **model_over), train=TrainConfig(
-                epochs=epochs, seed=seed, warmup_steps=over["warmup_steps"], figure_every=0))
+                epochs=epochs, seed=seed, warmup_steps=warmup, figure_every=0))
             with tempfile.TemporaryDirectory() as tmp:
                 run = train(cfg, data, Path(tmp) / "run")
                 losses, rows = _step_losses(run), _test_rows(run)
@@ -363,6 +366,8 @@ def main() -> None:
     p.add_argument("--epochs", type=int, default=5, help="epochs per study run")
     p.add_argument("--seeds", type=int, default=2, help="seeds per study setting")
     p.add_argument("--method", default="cfm", help="method for --study")
+    p.add_argument("--variants", help="--study start: comma list of "
+                   f"{','.join(START_VARIANTS)} (default: all)")
     p.add_argument("--episodes", type=Path,
                    help="--study encode_once: also plan on this saved episodes.json")
     args = p.parse_args()
@@ -379,7 +384,11 @@ def main() -> None:
     if args.data is None:
         p.error(f"--study {args.study} needs --data")
     if args.study == "start":
-        print(study_start(args.data, args.epochs, args.seeds, args.method))
+        variants = args.variants.split(",") if args.variants else None
+        unknown = set(variants or []) - set(START_VARIANTS)
+        if unknown:
+            p.error(f"unknown --variants {sorted(unknown)}: use {', '.join(START_VARIANTS)}")
+        print(study_start(args.data, args.epochs, args.seeds, args.method, variants))
     else:
         print(study_encode_once(args.data, args.epochs, args.seeds, args.method,
                                 episodes=args.episodes))
