@@ -11,8 +11,9 @@ Default: for each method, time optimizer steps at batch 128 under
   +compile ... and torch.compile
   +encode_once  bf16+CL with a model built with encode_once=True on sequence batches
            (12 trajectories x 11 frames -> 120 transitions per step)
-and write section "train" of docs/benchmarks.md. Images are random uint8 (throughput does
-not depend on content). `--steps` sets the timed steps per configuration.
+and write section "train" of docs/benchmarks.md: medians over `--rounds` rounds, each round a
+fresh process per heap setting. Images are random uint8 (throughput does not depend on
+content). `--steps` sets the timed steps per configuration.
 
 `--study compile`: why torch.compile is slower on this CPU. Times eager against compiled for
 the element-wise pieces of the encoders at their real sizes, and writes section "compile".
@@ -27,7 +28,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -119,31 +123,32 @@ def _model(method: str, channels_last: bool, **overrides) -> WorldModel:
 PLAIN = "plain fp32 NCHW (CFM loop)"
 KEEP = "keep freed memory"  # utils.heap.keep_freed_memory, as the trainer runs on CPU
 DEFAULT_HEAP = "bf16 + channels_last, glibc's default heap"
+METHODS = ("ours", "cfm")
 
 
-def bench_methods(methods: tuple[str, ...], steps: int) -> dict[str, dict[str, float]]:
-    """transitions/s per configuration and method.
+def bench_heap(heap: str, steps: int) -> dict[str, dict[str, float]]:
+    """transitions/s per method and configuration, in this process, on one heap setting.
 
-    The allocator setting is process-wide and cannot be undone, so the rows on glibc's default
-    heap (the baseline among them: CFM's loop runs on it) come first, then the allocator is
-    switched as the trainer does and the trainer's configurations follow.
+    "default": glibc's default heap (CFM's loop runs on it): the plain loop and the trainer's
+    bf16 + channels_last. "keep": freed memory kept in the heap, as the trainer does on CPU, and
+    the trainer's configurations. The setting is process-wide and cannot be undone, so each
+    heap setting runs in its own process (`run_throughput`).
     """
     gen = torch.Generator().manual_seed(0)
     tb, sb = _transition_batch(gen, BATCH), _sequence_batch(gen)
-    rates: dict[str, dict[str, float]] = {m: {} for m in methods}
-    for m in methods:
+    if heap == "keep" and not keep_freed_memory():
+        raise SystemExit("bench_train: glibc's mallopt is unavailable here")
+    rates: dict[str, dict[str, float]] = {m: {} for m in METHODS}
+    for m in METHODS:
         model = _model(m, False)
         opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-        rates[m][PLAIN] = _rate(lambda: _plain_step(model, opt, tb), BATCH, steps)
-        rates[m][DEFAULT_HEAP] = _rate(_trainer_step(_model(m, True), tb, torch.bfloat16),
-                                       BATCH, steps)
-    if not keep_freed_memory():
-        raise SystemExit("bench_train: glibc's mallopt is unavailable; the trainer's rows "
-                         "would not be the trainer's")
-    for m in methods:
-        model = _model(m, False)
-        opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-        rates[m][f"plain, {KEEP}"] = _rate(lambda: _plain_step(model, opt, tb), BATCH, steps)
+        plain = _rate(lambda: _plain_step(model, opt, tb), BATCH, steps)
+        if heap == "default":
+            rates[m][PLAIN] = plain
+            rates[m][DEFAULT_HEAP] = _rate(_trainer_step(_model(m, True), tb, torch.bfloat16),
+                                           BATCH, steps)
+            continue
+        rates[m][f"plain, {KEEP}"] = plain
         for name, dtype, cl, comp in (("fp32", torch.float32, False, False),
                                       ("bf16", torch.bfloat16, False, False),
                                       ("bf16 + channels_last", torch.bfloat16, True, False),
@@ -157,21 +162,39 @@ def bench_methods(methods: tuple[str, ...], steps: int) -> dict[str, dict[str, f
     return rates
 
 
-def run_throughput(steps: int) -> str:
-    methods = ("ours", "cfm")
-    results = bench_methods(methods, steps)
-    names = list(results["ours"])
-    lines = ["Training throughput, transitions/s at batch 128 (Adam step included; "
-             f"{steps} timed steps after {WARMUP_STEPS} warm-up steps; torch threads "
-             f"{torch.get_num_threads()}). Ratio: against the plain loop of the same method "
-             "(first row). Rows marked 'keep freed memory' run with the allocator setting the "
-             "trainer uses on CPU (`utils/heap.py`); the first two rows run on glibc's default "
-             "heap, as CFM's loop does.", "",
+def run_throughput(steps: int, rounds: int) -> str:
+    """`rounds` rounds, each a fresh process per heap setting (alternating); medians per row.
+
+    Rounds, not one long run, because step times on this machine drift by ~±15% over minutes
+    (page-fault and neighbour load); the median over alternating rounds keeps the drift out of
+    the ratios, and the range shows it.
+    """
+    samples: dict[str, dict[str, list[float]]] = {m: {} for m in METHODS}
+    for r in range(rounds):
+        for heap in ("default", "keep"):
+            out = subprocess.run([sys.executable, __file__, "--child-heap", heap, "--steps",
+                                  str(steps)], check=True, capture_output=True, text=True)
+            child = json.loads(out.stdout.strip().splitlines()[-1])
+            for m in METHODS:
+                for name, rate in child[m].items():
+                    samples[m].setdefault(name, []).append(rate)
+            print(f"round {r + 1}/{rounds}, heap {heap}: done", file=sys.stderr)
+    med = {m: {n: statistics.median(v) for n, v in samples[m].items()} for m in METHODS}
+    lines = ["Training throughput, transitions/s at batch 128 (Adam step included): median over "
+             f"{rounds} rounds, each round a fresh process per heap setting, {steps} timed steps "
+             f"per configuration after {WARMUP_STEPS} warm-up steps; torch threads "
+             f"{torch.get_num_threads()}; [min-max] over rounds. Ratio: median against the "
+             "median of the plain loop of the same method (first row). Rows marked 'keep freed "
+             "memory' run with the allocator setting the trainer uses on CPU (`utils/heap.py`); "
+             "the first two rows run on glibc's default heap, as CFM's loop does.", "",
              "| configuration | ours | ratio | cfm | ratio |", "|---|---:|---:|---:|---:|"]
-    o, c = results["ours"], results["cfm"]
-    for n in names:
-        lines.append(f"| {n} | {o[n]:.1f} | {o[n] / o[PLAIN]:.2f}x | {c[n]:.1f} | "
-                     f"{c[n] / c[PLAIN]:.2f}x |")
+    for n in samples["ours"]:
+        cells = []
+        for m in METHODS:
+            lo, hi = min(samples[m][n]), max(samples[m][n])
+            cells.append(f"{med[m][n]:.1f} [{lo:.0f}-{hi:.0f}] | "
+                         f"{med[m][n] / med[m][PLAIN]:.2f}x")
+        lines.append(f"| {n} | {' | '.join(cells)} |")
     return "\n".join(lines)
 
 
@@ -360,6 +383,8 @@ def study_encode_once(data: Path, epochs: int, seeds: int, method: str, warmup: 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--steps", type=int, default=8, help="timed steps per configuration")
+    p.add_argument("--rounds", type=int, default=3, help="rounds of the throughput table")
+    p.add_argument("--child-heap", choices=["default", "keep"], help=argparse.SUPPRESS)
     p.add_argument("--study", choices=["start", "encode_once", "compile"],
                    help="run a study instead of the throughput table")
     p.add_argument("--data", type=Path, help="data set for --study")
@@ -371,8 +396,11 @@ def main() -> None:
     p.add_argument("--episodes", type=Path,
                    help="--study encode_once: also plan on this saved episodes.json")
     args = p.parse_args()
+    if args.child_heap:  # one round of one heap setting, for run_throughput: JSON on stdout
+        print(json.dumps(bench_heap(args.child_heap, args.steps)))
+        return
     if args.study is None:
-        md = run_throughput(args.steps)
+        md = run_throughput(args.steps, args.rounds)
         print(md)
         write_section("train", md)
         return

@@ -111,7 +111,7 @@ class ResNetEncoder(nn.Module):
     planner's eval mode. Weights keep PyTorch's default init, as CFM's encoder does. (Tried: He
     init spreads the initial latents of rope images 10^3-10^4 times further apart, but with the
     cfm encoder it neither shortened the loss plateau at chance nor avoided spikes in a 120-step
-    trial, so the start is left to the trainer's lr warm-up.)
+    trial; the start is handled by the latent LayerNorm, `ModelConfig.latent_norm`.)
     """
 
     def __init__(self, z_dim: int = 8) -> None:
