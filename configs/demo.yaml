@@ -1,5 +1,5 @@
 # The README's main job: ours and cfm against the reference controllers on the no-DR goals,
-# Table 1's layout, in about 15 minutes on a 2-core CPU. How the sizes were chosen: see
+# Table 1's layout, in about 10 minutes on a 2-core CPU. How the sizes were chosen: see
 # docs/results.md ("Profiles").
 data:
   trajectories: 800     # 8,000 transitions: ~85 s to collect on 2 cores
