@@ -145,3 +145,17 @@ def test_image_grid_pads_short_rows_and_rejects_bad_input():
         image_grid([a.astype(np.float32)])
     with pytest.raises(ValueError):
         image_grid([])
+
+
+def test_planet_shared_goal_posterior_equals_the_full_one():
+    """distance's one-goal path (W_e e computed once) matches the posterior on [h, e] per row."""
+    from ropelab.models.planet import BELIEF_DIM
+
+    model = _build("planet")
+    gen = torch.Generator().manual_seed(0)
+    belief = torch.randn(100, BELIEF_DIM, generator=gen)
+    embed = torch.randn(1, model.embed_dim, generator=gen)
+    shared = model.rssm.posterior_shared(belief, embed)
+    full = model.rssm.posterior(belief, embed.expand(100, -1))
+    for a, b in zip(shared, full):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
