@@ -12,7 +12,7 @@ import torch
 from train_helpers import NanFromStep, SigtermAtStep, quick_config, state_equal
 from ropelab.train import load_model, train
 from ropelab.train.checkpoint import checkpoint_path, load_checkpoint
-from ropelab.train.loop import lr_at
+from ropelab.train.loop import build_model, lr_at
 from ropelab.utils.errors import UserError
 
 CHECKPOINT_KEYS = {"model", "optimizer", "epoch", "step", "batch_in_epoch", "rng", "method",
@@ -107,3 +107,22 @@ def test_nan_loss_stops_and_keeps_last_good_checkpoint(tiny_dataset, tmp_path):
     last = load_checkpoint(checkpoint_path(tmp_path / "run", "last"))
     assert (last["epoch"], last["step"]) == (1, 2)
     assert all(torch.isfinite(t).all() for t in last["model"].values())
+
+
+def test_compiled_training_matches_eager(tiny_dataset, tmp_path):
+    """`train.compile` runs the same loss through torch.compile: the same weight updates up to
+    rounding (the losses alone would not show it: two steps stay near chance). fp32, so that
+    rounding stays small against Adam's first, nearly sign-sized steps."""
+    cfg = quick_config(epochs=1, figure_every=0, precision="fp32")
+    eager = train(cfg, tiny_dataset, tmp_path / "eager")
+    compiled = train(quick_config(epochs=1, figure_every=0, precision="fp32", compile=True),
+                     tiny_dataset, tmp_path / "compiled")
+    init = build_model(cfg, torch.device("cpu")).state_dict()
+    w_e = load_checkpoint(checkpoint_path(eager, "last"))["model"]
+    w_c = load_checkpoint(checkpoint_path(compiled, "last"))["model"]
+    step_e = torch.cat([(w_e[k] - init[k]).flatten() for k in init])
+    step_c = torch.cat([(w_c[k] - init[k]).flatten() for k in init])
+    assert step_e.norm() > 0
+    assert (step_c - step_e).norm() < 0.01 * step_e.norm()  # measured: 5e-4
+    for (_, split, loss_e, _), (_, _, loss_c, _) in zip(_losses(eager), _losses(compiled)):
+        assert float(loss_c) == pytest.approx(float(loss_e), rel=1e-3), split
