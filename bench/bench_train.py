@@ -48,7 +48,7 @@ from ropelab.models.encoders import LEAKY_SLOPE as LEAKY  # noqa: E402
 from ropelab.models.losses import info_nce_with_accuracy  # noqa: E402
 from ropelab.models.registry import build_method  # noqa: E402
 from ropelab.train.distributed import LossModule  # noqa: E402
-from ropelab.train.loop import forward_backward  # noqa: E402
+from ropelab.train.loop import compile_loss, forward_backward  # noqa: E402
 from ropelab.utils.device import resolve_device  # noqa: E402
 from ropelab.utils.heap import keep_freed_memory  # noqa: E402
 
@@ -105,7 +105,7 @@ def _trainer_step(model: WorldModel, batch: dict[str, torch.Tensor], dtype: torc
     """One step of the trainer's hot path (`forward_backward` + Adam) on a fixed batch."""
     loss_fn = LossModule(model)
     if compile_:
-        loss_fn = torch.compile(loss_fn)
+        loss_fn = compile_loss(loss_fn)
     opt = torch.optim.Adam(model.parameters(), lr=1e-4)
 
     def step():

@@ -125,6 +125,17 @@ def _loader(ds: Dataset, batches: list[list[int]], tcfg: TrainConfig, epoch: int
                       num_workers=tcfg.num_workers, generator=gen)
 
 
+def compile_loss(loss_fn: torch.nn.Module) -> Any:
+    """torch.compile for a loss module, with `.item()` captured in the graph.
+
+    A method's loss returns its metrics as Python floats (`WorldModel.loss`), so without
+    capture_scalar_outputs dynamo breaks the graph at each `.item()` and warns. (On this CPU
+    compile is slower than eager anyway: docs/training.md, "Speed".)
+    """
+    torch._dynamo.config.capture_scalar_outputs = True
+    return torch.compile(loss_fn)
+
+
 def forward_backward(loss_fn: Any, batch: dict[str, Tensor], model: WorldModel,
                      optimizer: torch.optim.Optimizer, lr: float, grad_clip: float,
                      device: torch.device, dtype: torch.dtype,
@@ -231,7 +242,7 @@ class _Trainer:
                                           weight_decay=cfg.train.weight_decay)
         self.loss_module = distributed.LossModule(self.model)
         step_fn = distributed.wrap(self.loss_module, info, device)
-        self.step_fn = torch.compile(step_fn) if cfg.train.compile else step_fn
+        self.step_fn = compile_loss(step_fn) if cfg.train.compile else step_fn
         self.epoch = self.step = self.skip = 0
         self.partial = _Mean()  # train sums of the epoch in progress (saved on interrupt)
         self.best = math.inf
