@@ -41,7 +41,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import write_section  # noqa: E402
+from bench.common import timeit, write_section  # noqa: E402
 from ropelab.config import Config, ModelConfig, PlanConfig, TrainConfig, from_dict  # noqa: E402
 from ropelab.models.base import WorldModel  # noqa: E402
 from ropelab.models.encoders import LEAKY_SLOPE as LEAKY  # noqa: E402
@@ -92,6 +92,8 @@ WARMUP_STEPS = 2  # untimed steps first: oneDNN primitive caches, torch.compile'
 
 
 def _rate(step, transitions: int, steps: int) -> float:
+    """transitions/s over `steps` consecutive steps (not common.timeit's per-call median: a
+    training loop pays every step, including the occasional slow one)."""
     for _ in range(WARMUP_STEPS):
         step()
     t0 = time.perf_counter()
@@ -199,15 +201,6 @@ def run_throughput(steps: int, rounds: int) -> str:
 
 
 # ---- why compile is slower here ---------------------------------------------------------
-def _ms(fn, reps: int = 5) -> float:
-    for _ in range(2):
-        fn()
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        fn()
-    return (time.perf_counter() - t0) / reps * 1e3
-
-
 def study_compile() -> str:
     """Eager vs torch.compile for the encoders' element-wise ops, at a training step's sizes.
 
@@ -236,15 +229,15 @@ def study_compile() -> str:
              ("max-pool 3/2 forward + backward", pool_fwd_bwd, xg))
     lines = [f"Eager against `torch.compile` (inductor, default mode) on one bf16 channels_last "
              f"activation of {tuple(x.shape)} ({x.numel() / 1e6:.1f} M elements), the stem of "
-             f"`ours` in a training step; ms per call, mean of 5 calls after 2 warm-up "
+             f"`ours` in a training step; ms per call, median of 5 calls after 2 warm-up "
              f"calls; torch threads {torch.get_num_threads()}.", "",
              "| operation | eager (ms) | compiled (ms) | compiled / eager |",
              "|---|---:|---:|---:|"]
     for name, fn, inp in cases:
         torch._dynamo.reset()
-        eager = _ms(lambda: fn(inp))
+        eager = timeit(lambda: fn(inp), repeat=5, warmup=2) * 1e3
         compiled_fn = torch.compile(fn)
-        compiled = _ms(lambda: compiled_fn(inp))
+        compiled = timeit(lambda: compiled_fn(inp), repeat=5, warmup=2) * 1e3
         lines.append(f"| {name} | {eager:.1f} | {compiled:.1f} | {compiled / eager:.2f}x |")
     return "\n".join(lines)
 
@@ -334,7 +327,7 @@ def study_encode_once(data: Path, epochs: int, seeds: int, method: str, warmup: 
                       episodes: Path | None = None) -> str:
     """Train `method` with and without encode_once over seeds: test accuracy on the same
     transition batches, and (with `episodes`) planning on the same saved episodes, paired."""
-    from ropelab.eval.stats import paired_difference, summarize
+    from ropelab.eval.stats import paired_difference, pooled_paired_difference, summarize
     from ropelab.train import train
 
     lines = [f"{method}, {epochs} epochs on {data}; both scored on the same shuffled transition "
@@ -368,13 +361,11 @@ def study_encode_once(data: Path, epochs: int, seeds: int, method: str, warmup: 
         lines += ["", "Paired differences of the final error, encode_once minus default "
                   "(negative: encode_once plans better), mean and 95% CI:", "",
                   "| seeds | pairs | difference (m) |", "|---|---:|---:|"]
-        pooled = ({}, {})
         for seed in range(seeds):
             d = paired_difference(errors[True, seed], errors[False, seed])
             lines.append(f"| {seed} | {d.n} | {d.mean:+.3f} ± {d.ci95:.3f} |")
-            for side, once in ((0, True), (1, False)):
-                pooled[side].update({f"{seed}/{k}": v for k, v in errors[once, seed].items()})
-        d = paired_difference(*pooled)
+        d = pooled_paired_difference({str(s): errors[True, s] for s in range(seeds)},
+                                     {str(s): errors[False, s] for s in range(seeds)})
         lines.append(f"| all {seeds} (episode x seed pairs) | {d.n} | {d.mean:+.3f} ± "
                      f"{d.ci95:.3f} |")
     return "\n".join(lines)

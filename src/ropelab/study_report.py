@@ -89,19 +89,15 @@ def _table_section(study: Path, table: str, figures: Path) -> list[str]:
 
 def paired_differences(cmp: Any, a: str, b: str) -> dict[str, Any]:
     """goal (and "all", pooled) -> paired Summary of a's minus b's final geom error."""
-    from ropelab.eval.stats import paired_difference
+    from ropelab.eval.stats import paired_difference, pooled_paired_difference
 
-    out = {}
-    pooled_a: dict[str, float] = {}
-    pooled_b: dict[str, float] = {}
-    for goal in PAPER_GOALS:
-        ea, eb = cmp.final_errors(a, goal), cmp.final_errors(b, goal)
-        if ea and eb:
-            out[goal] = paired_difference(ea, eb)
-            pooled_a.update({f"{goal}/{k}": v for k, v in ea.items()})
-            pooled_b.update({f"{goal}/{k}": v for k, v in eb.items()})
-    if pooled_a:
-        out["all"] = paired_difference(pooled_a, pooled_b)
+    errors = {goal: (cmp.final_errors(a, goal), cmp.final_errors(b, goal))
+              for goal in PAPER_GOALS}
+    errors = {goal: (ea, eb) for goal, (ea, eb) in errors.items() if ea and eb}
+    out = {goal: paired_difference(ea, eb) for goal, (ea, eb) in errors.items()}
+    if errors:
+        out["all"] = pooled_paired_difference({g: e[0] for g, e in errors.items()},
+                                              {g: e[1] for g, e in errors.items()})
     return out
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ropelab.eval.stats import paired_difference, summarize, t975
+from ropelab.eval.stats import paired_difference, pooled_paired_difference, summarize, t975
 from ropelab.eval.tables import markdown_table, paired_table
 
 
@@ -56,3 +56,11 @@ def test_table_layout_and_paper_numbers():
     assert lines[3] == "| ours | 1.20 ± 0.50 | – | – | – | – |"
     diff = paired_table({"a − b": {"90": summarize([1.0, 1.1, 1.2])}}, goals=("90",))
     assert "**1.10 ± 0.25**" in diff
+
+
+def test_pooled_paired_difference_pairs_within_groups():
+    # the same episode id in two groups (goals, seeds) is two pairs, not one
+    a = {"90": {"e0": 1.0, "e1": 2.0}, "45": {"e0": 5.0}}
+    b = {"90": {"e0": 0.5, "e1": 1.0}, "45": {"e0": 2.0, "e9": 7.0}}
+    d = pooled_paired_difference(a, b)
+    assert d.n == 3 and d.mean == pytest.approx((0.5 + 1.0 + 3.0) / 3)

@@ -159,3 +159,5 @@ def test_planet_shared_goal_posterior_equals_the_full_one():
     full = model.rssm.posterior(belief, embed.expand(100, -1))
     for a, b in zip(shared, full):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
+    per_row = model.rssm.posterior_shared(belief, embed.expand(100, -1))  # (K, E) works too
+    torch.testing.assert_close(per_row[0], full[0], rtol=1e-5, atol=1e-5)

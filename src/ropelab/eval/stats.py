@@ -75,3 +75,12 @@ def paired_difference(a: Mapping[str, float], b: Mapping[str, float]) -> Summary
     if not keys:
         raise ValueError("no shared episodes: the two results are not paired")
     return summarize([a[k] - b[k] for k in keys])
+
+
+def pooled_paired_difference(a: Mapping[str, Mapping[str, float]],
+                             b: Mapping[str, Mapping[str, float]]) -> Summary:
+    """`paired_difference` over several groups at once (goals, training seeds): a[g][k] is
+    paired with b[g][k], so episode ids only need to be unique within a group."""
+    def flat(groups: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
+        return {f"{g}/{k}": v for g, values in groups.items() for k, v in values.items()}
+    return paired_difference(flat(a), flat(b))

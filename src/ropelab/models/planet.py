@@ -122,12 +122,13 @@ class RSSM(nn.Module):
             return _gaussian(self.posterior_net(torch.cat([belief, embed], -1).float()))
 
     def posterior_shared(self, belief: Tensor, embed: Tensor) -> tuple[Tensor, Tensor]:
-        """`posterior` for K beliefs (K, H) and ONE embedding (1, E) shared by all of them.
+        """`posterior` for K beliefs (K, H) and embeddings (K, E) or ONE (1, E) shared by all.
 
-        The planner's case (the goal's embedding under every candidate's belief): the first
-        layer is linear in [h, e], so W [h, e] = W_h h + W_e e with W_e e computed once instead
-        of K times; that layer's 1,224 x 200 multiply per candidate was most of the scoring
-        cost (bench/bench_plan.py). Equal to `posterior` up to float32 rounding.
+        The planner's case is one goal embedding under every candidate's belief: the first
+        layer is linear in [h, e], so W [h, e] = W_h h + W_e e, and a shared e costs one row
+        instead of K (that layer's 1,224 x 200 multiply per candidate was about half the
+        scoring cost, bench/bench_plan.py). Equal to `posterior` up to float32 rounding;
+        training keeps `posterior`, so its results stay bit for bit those of the concat form.
         """
         with torch.autocast(belief.device.type, enabled=False):
             first = self.posterior_net[0]
@@ -205,11 +206,8 @@ class PlaNet(WorldModel):
 
     def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
         belief, state, _ = self._split(latent.float())
-        goal_embed = self._split(goal.float())[2]
-        if goal_embed.shape[0] == 1:  # one goal for all candidates: the planner's case
-            goal_state, _ = self.rssm.posterior_shared(belief, goal_embed)
-        else:
-            goal_state, _ = self.rssm.posterior(belief, goal_embed)
+        goal_embed = self._split(goal.float())[2]  # (1, E) for the planner's one goal, or (B, E)
+        goal_state, _ = self.rssm.posterior_shared(belief, goal_embed)
         return (state - goal_state).square().sum(-1)
 
     @torch.no_grad()
