@@ -3,7 +3,7 @@
 PY := .venv/bin/python
 DEMO_OUT ?= demo
 
-.PHONY: setup demo test test-slow bench quick paper clean
+.PHONY: setup demo test test-slow bench quick paper clean lock
 
 setup:
 	@bash scripts/setup.sh
@@ -24,6 +24,13 @@ quick: setup
 bench: setup
 	$(PY) bench/bench_collect.py && $(PY) bench/bench_read.py && \
 	$(PY) bench/bench_train.py && $(PY) bench/bench_plan.py
+
+# Regenerate requirements.lock from pyproject.toml's ranges and requirements.in's pins (a
+# deliberate commit: re-measure what the new versions change).
+lock: setup
+	.venv/bin/python -m pip install -q pip-tools==7.7.0
+	.venv/bin/pip-compile -q --extra test --generate-hashes --allow-unsafe --strip-extras \
+	  --no-emit-index-url --no-emit-find-links -o requirements.lock pyproject.toml requirements.in
 
 clean:
 	rm -rf .venv .pytest_cache

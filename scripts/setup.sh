@@ -20,18 +20,31 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 PY=${PYTHON:-python3}
-# The CPU build of torch pinned first, so the dependency range below installs nothing bigger;
-# override TORCH_SPEC (e.g. TORCH_SPEC=torch on a CUDA machine) to pick another build.
-TORCH_SPEC=${TORCH_SPEC:-torch==2.13.0}
+# The environment is requirements.lock: every runtime and test dependency at an exact version with
+# its hashes, torch's CPU build included. TORCH_SPEC (e.g. TORCH_SPEC=torch==2.13.0 on a CUDA
+# machine) installs another torch build instead of the lock's; the rest stays locked.
+LOCK=requirements.lock
 if [ ! -x .venv/bin/python ]; then
   echo "setup: creating .venv"
   "$PY" -m venv .venv
 fi
+stamp=.venv/.ropelab-installed
 if ! .venv/bin/python -c "import ropelab, torch, mujoco, pytest" 2>/dev/null \
-   || [ pyproject.toml -nt .venv/.ropelab-installed ]; then
-  .venv/bin/python -m pip install -q --upgrade pip 2>&1 | grep -v -i warning || true
-  .venv/bin/python -m pip install -q "$TORCH_SPEC" 2>&1 | grep -v -i warning || true
-  .venv/bin/python -m pip install -q -e ".[test]" 2>&1 | grep -v -i warning || true
+   || [ "$LOCK" -nt "$stamp" ] || [ pyproject.toml -nt "$stamp" ] \
+   || [ "${TORCH_SPEC:-}" != "$(cat .venv/.ropelab-torch-spec 2>/dev/null)" ]; then
+  echo "setup: installing $LOCK into .venv${TORCH_SPEC:+ (torch from TORCH_SPEC=$TORCH_SPEC)}"
+  pip=(.venv/bin/python -m pip install -q --disable-pip-version-check)
+  if [ -n "${TORCH_SPEC:-}" ]; then
+    # The lock without its torch entry (a requirement line and its indented hash lines).
+    awk '/^[^ #]/ {skip = ($0 ~ /^torch==/)} !skip' "$LOCK" > .venv/lock-without-torch.txt
+    "${pip[@]}" --require-hashes --no-deps -r .venv/lock-without-torch.txt
+    "${pip[@]}" "$TORCH_SPEC"
+  else
+    "${pip[@]}" --require-hashes --no-deps -r "$LOCK"
+  fi
+  # ropelab itself, built with the lock's setuptools rather than whatever is newest.
+  "${pip[@]}" --no-deps --no-build-isolation -e .
   .venv/bin/python -c "import ropelab, torch, mujoco, pytest"
-  touch .venv/.ropelab-installed
+  printf '%s' "${TORCH_SPEC:-}" > .venv/.ropelab-torch-spec
+  touch "$stamp"
 fi

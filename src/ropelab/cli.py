@@ -30,6 +30,12 @@ def _common_config(p: argparse.ArgumentParser) -> None:
                    help="override any config field, e.g. --set sim.settle_steps=10")
 
 
+def _sim_mismatch_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-sim-mismatch", action="store_true",
+                   help="use a data set or run made under another MuJoCo release than the "
+                   "installed one (a warning instead of an error; results then mix two physics)")
+
+
 def _positive(kind: type = int) -> Callable[[str], int | float]:
     def parse(text: str) -> int | float:
         try:
@@ -117,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps-per-epoch", type=_non_negative, help="cap steps per epoch (0=all)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
     _common_config(p)
+    _sim_mismatch_flag(p)
 
     p = sub.add_parser("eval", help="evaluate a trained run or a controller on paired episodes",
                        description="Run a trained model (MPC) or a reference controller (random, "
@@ -138,6 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dr", action="store_true", default=None, help="episodes under DR")
     p.add_argument("--episodes-file", type=Path, help="reuse this episodes.json (paired runs)")
     _common_config(p)
+    _sim_mismatch_flag(p)
 
     p = sub.add_parser("plan", help="plan one episode toward a goal and draw it",
                        description="Plan with a trained run toward a named goal or a goal image; "
@@ -153,6 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--horizon", type=_positive(), help="planning horizon (1 = the paper's)")
     p.add_argument("--optimizer", choices=["random", "cem"], help="for horizon > 1")
     _common_config(p)
+    _sim_mismatch_flag(p)
 
     p = sub.add_parser("reproduce", help="run the whole study and write the report",
                        description="Collect (no DR and DR), train every method, evaluate all of "
@@ -164,6 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, type=Path, help="study directory")
     p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
                    dest="overrides", help="override a profile field")
+    _sim_mismatch_flag(p)
 
     p = sub.add_parser("report", help="regenerate tables and figures from saved results",
                        description="Regenerate report.md / report.html, tables and figures of a "
@@ -228,26 +238,30 @@ def _doctor(args: argparse.Namespace) -> None:
 def _train(args: argparse.Namespace) -> None:
     from ropelab import stages
 
-    print(stages.run_train(config_from_args(args), args.data, args.out, resume=args.resume))
+    print(stages.run_train(config_from_args(args), args.data, args.out, resume=args.resume,
+                           allow_sim_mismatch=args.allow_sim_mismatch))
 
 
 def _eval(args: argparse.Namespace) -> None:
     from ropelab import stages
 
     print(stages.run_eval(config_from_args(args), args.data, args.out, run=args.run,
-                          controller=args.controller, episodes_file=args.episodes_file))
+                          controller=args.controller, episodes_file=args.episodes_file,
+                          allow_sim_mismatch=args.allow_sim_mismatch))
 
 
 def _plan(args: argparse.Namespace) -> None:
     from ropelab import stages
 
-    print(stages.run_plan(config_from_args(args), args.run, args.goal, args.start, args.out))
+    print(stages.run_plan(config_from_args(args), args.run, args.goal, args.start, args.out,
+                          allow_sim_mismatch=args.allow_sim_mismatch))
 
 
 def _reproduce(args: argparse.Namespace) -> None:
     from ropelab import stages
 
-    print(stages.run_reproduce(args.profile, args.out, overrides=args.overrides))
+    print(stages.run_reproduce(args.profile, args.out, overrides=args.overrides,
+                               allow_sim_mismatch=args.allow_sim_mismatch))
 
 
 def _report(args: argparse.Namespace) -> None:

@@ -24,10 +24,16 @@ def run_verify(data: Path) -> None:
     """Verify every shard; raise UserError listing the problems if any."""
     from ropelab.data.verify import verify
 
+    from ropelab.data import storage
+
     problems = verify(Path(data))
     if problems:
         raise UserError(f"{data}: {len(problems)} problem(s): " + "; ".join(problems))
-    print(f"{data}: ok")
+    manifest = storage.read_manifest(Path(data))
+    made, have = storage.collected_mujoco(manifest), storage.installed_mujoco()
+    sim_id = (manifest.get("simulator") or {}).get("sim_config_id", "unrecorded")
+    note = "" if made == have else f"; this install runs MuJoCo {have}: a mismatch"
+    print(f"{data}: ok (collected with MuJoCo {made}, sim config {sim_id}{note})")
 
 
 def run_show(data: Path, out: Path, samples: int = 32, seed: int = 0) -> Path:
@@ -53,34 +59,40 @@ def run_doctor() -> dict:
     return report
 
 
-def run_train(cfg: Config, data: Path, out: Path, resume: bool = False) -> Path:
+def run_train(cfg: Config, data: Path, out: Path, resume: bool = False,
+              allow_sim_mismatch: bool = False) -> Path:
     """Train `cfg.model.method` on `data` into the run directory `out`."""
     from ropelab.train.loop import train
 
-    return train(cfg, Path(data), Path(out), resume=resume)
+    return train(cfg, Path(data), Path(out), resume=resume,
+                 allow_sim_mismatch=allow_sim_mismatch)
 
 
 def run_eval(cfg: Config, data: Path, out: Path, run: Path | None = None,
-             controller: str | None = None, episodes_file: Path | None = None) -> Path:
+             controller: str | None = None, episodes_file: Path | None = None,
+             allow_sim_mismatch: bool = False) -> Path:
     """Evaluate a run or a controller on the paired episodes of `data`'s test split."""
     from ropelab.eval.evaluate import evaluate
 
     return evaluate(cfg, Path(data), Path(out), run=run, controller=controller,
-                    episodes_file=episodes_file)
+                    episodes_file=episodes_file, allow_sim_mismatch=allow_sim_mismatch)
 
 
-def run_plan(cfg: Config, run: Path, goal: str, start: str, out: Path) -> Path:
+def run_plan(cfg: Config, run: Path, goal: str, start: str, out: Path,
+             allow_sim_mismatch: bool = False) -> Path:
     """Plan one episode toward `goal` with a trained run; write strip, GIF and errors."""
     from ropelab.plan.episode import plan_episode
 
-    return plan_episode(cfg, Path(run), goal, start, Path(out))
+    return plan_episode(cfg, Path(run), goal, start, Path(out),
+                        allow_sim_mismatch=allow_sim_mismatch)
 
 
-def run_reproduce(profile: str, out: Path, overrides: list[str] | None = None) -> Path:
+def run_reproduce(profile: str, out: Path, overrides: list[str] | None = None,
+                  allow_sim_mismatch: bool = False) -> Path:
     """Run or resume the whole study of `profile` in `out`; returns report.md."""
     from ropelab.study import reproduce
 
-    return reproduce(profile, Path(out), overrides)
+    return reproduce(profile, Path(out), overrides, allow_sim_mismatch=allow_sim_mismatch)
 
 
 def run_report(study: Path) -> Path:

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from ropelab.config import (Config, apply_overrides, config_hash, load_profile, save_config,
                             to_dict)
+from ropelab.data.storage import installed_mujoco
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json, write_json
 from ropelab.utils.log import get_logger
@@ -56,9 +57,10 @@ def machine_line() -> str:
 class Study:
     """Runs and records the stages of one study directory."""
 
-    def __init__(self, cfg: Config, out: Path) -> None:
+    def __init__(self, cfg: Config, out: Path, allow_sim_mismatch: bool = False) -> None:
         self.cfg = cfg
         self.out = Path(out)
+        self.allow_sim_mismatch = allow_sim_mismatch
         self.records_path = self.out / "stages.json"
         self.records: dict[str, dict] = (read_json(self.records_path)
                                          if self.records_path.exists() else {})
@@ -86,13 +88,22 @@ class Study:
         return dataclasses.replace(self.cfg, data=dataclasses.replace(self.cfg.data,
                                                                        dr=condition == "dr"))
 
+    def collect_path(self, condition: str) -> Path:
+        """Where the condition's data set lives: named by a hash of what decides its bytes.
+
+        The MuJoCo release is part of the key: an upgraded install collects anew (and so
+        retrains and re-evaluates, since those keys include the data directory's name).
+        """
+        cfg = self.data_cfg(condition)
+        key = config_hash(cfg.sim, cfg.data, cfg.randomization if cfg.data.dr else None,
+                          installed_mujoco())
+        return self.out / "data" / f"{condition}-{key}"
+
     def collect(self, condition: str) -> Path:
         """Collect the condition's data set."""
         from ropelab.data.collect import collect
 
-        cfg = self.data_cfg(condition)
-        key = config_hash(cfg.sim, cfg.data, cfg.randomization if cfg.data.dr else None)
-        path = self.out / "data" / f"{condition}-{key}"
+        cfg, path = self.data_cfg(condition), self.collect_path(condition)
         return self.stage(f"collect/{condition}", path,
                           lambda resume: collect(cfg, path, resume=resume))
 
@@ -105,7 +116,8 @@ class Study:
         key = config_hash(cfg.model, cfg.train, data.name)
         path = self.out / "runs" / f"{method}-{condition}-{key}"
         return self.stage(f"train/{method}/{condition}", path,
-                          lambda resume: train(cfg, data, path, resume=resume))
+                          lambda resume: train(cfg, data, path, resume=resume,
+                                               allow_sim_mismatch=self.allow_sim_mismatch))
 
     def evaluate(self, name: str, condition: str, data: Path, run: Path | None = None,
                  controller: str | None = None, episodes: Path | None = None) -> Path:
@@ -118,7 +130,8 @@ class Study:
         path = self.out / "results" / condition / f"{name}-{key}"
         return self.stage(f"eval/{name}/{condition}", path,
                           lambda resume: evaluate(cfg, data, path, run=run,
-                                                  controller=controller, episodes_file=episodes))
+                                                  controller=controller, episodes_file=episodes,
+                                                  allow_sim_mismatch=self.allow_sim_mismatch))
 
     def run(self) -> Path:
         """Every stage of the study, then the report."""
@@ -147,7 +160,8 @@ def resolve_profile(profile: str, overrides: list[str] | None = None) -> Config:
     return apply_overrides(load_profile(profile), list(overrides or []))
 
 
-def reproduce(profile: str, out: Path, overrides: list[str] | None = None) -> Path:
+def reproduce(profile: str, out: Path, overrides: list[str] | None = None,
+              allow_sim_mismatch: bool = False) -> Path:
     """Run (or resume) the study of `profile` in `out`; returns the report path."""
     cfg = resolve_profile(profile, overrides)
     out = Path(out)
@@ -159,4 +173,4 @@ def reproduce(profile: str, out: Path, overrides: list[str] | None = None) -> Pa
             log.info(f"{saved}: profile changed since the last run; stages it affects will rerun")
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out} exists and is not a directory")
-    return Study(cfg, out).run()
+    return Study(cfg, out, allow_sim_mismatch).run()

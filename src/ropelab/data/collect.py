@@ -173,6 +173,7 @@ def _new_manifest(cfg_dict: dict[str, Any], plan: list[tuple[str, int, int]]) ->
         splits[split] = {"planned_shards": sum(t[0] == split for t in plan), "shards": []}
     return {"format": storage.FORMAT, "complete": False, "config": cfg_dict,
             "config_id": storage.config_id(cfg_dict),
+            "simulator": storage.simulator_record(sim),
             "versions": {"ropelab": ropelab.__version__, "mujoco": version("mujoco"),
                          "numpy": np.__version__, "python": sys.version.split()[0]},
             "seeds": {"base": data["seed"], "rule": "shard i of split s: child_seed(base, s, i) "
@@ -218,6 +219,8 @@ def _prepare(cfg_dict: dict[str, Any], out: Path, resume: bool, plan: list
     if has_content:
         manifest = storage.read_manifest(out)
         storage.check_config_match(manifest, cfg_dict, out)
+        # no override here: one data set must not hold shards of two physics
+        storage.check_simulator(manifest, out / storage.MANIFEST)
         manifest["config"] = cfg_dict  # same identity; records e.g. this run's worker count
         done = {(t[0], t[1]): e for t in plan if (e := _finished(out, manifest, t))}
     else:

@@ -19,7 +19,8 @@ DIR/test/...                        the held-out split, same layout
 `manifest.json` holds `format`, `complete` (false while a collection is running), `config`
 (the `sim`, `randomization` and `data` sections), `config_id` (hash of the parts that decide
 the bytes: everything but `data.workers` and `data.out`, and `randomization` only with DR),
-`versions`, the shapes (`length`, `image_size`, `n_links`, `state_size`), `counts`
+`versions`, `simulator` (the MuJoCo release and a hash of the `sim` section: what decides how
+the rope moves, checked by every command that reads the data set), the shapes (`length`, `image_size`, `n_links`, `state_size`), `counts`
 (trajectories and transitions per split, as planned) and, per split, `planned_shards` and the
 list `shards` of finished shards, each `{name, index, seed, trajectories, trajectory_seeds,
 config_id, sha256: {file: hex}}`. Trajectory `j` of a split is trajectory `j - first` of the
@@ -34,6 +35,7 @@ import json
 import os
 import shutil
 import tempfile
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +44,9 @@ import numpy as np
 from ropelab.config import DataConfig, RandomizationConfig, SimConfig, config_hash, from_dict
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import fsync_path, read_json, read_user_json, sha256_file, write_json
+from ropelab.utils.log import get_logger
+
+log = get_logger("ropelab.data")
 
 FORMAT = "ropelab-rope-v1"
 MANIFEST = "manifest.json"
@@ -105,6 +110,46 @@ def read_manifest(root: Path) -> dict[str, Any]:
 def write_manifest(root: Path, manifest: dict[str, Any]) -> None:
     """Write the manifest atomically (a crash leaves the previous one)."""
     write_json(Path(root) / MANIFEST, manifest)
+
+
+def installed_mujoco() -> str:
+    """The MuJoCo release this interpreter runs (the lock pins it; see requirements.lock)."""
+    return metadata.version("mujoco")
+
+
+def simulator_record(sim: dict[str, Any]) -> dict[str, str]:
+    """What decides how the rope moves besides the data config: the MuJoCo release (physics
+    changes between releases: 4.0.1 -> 4.1.0 moved the golden trajectory by 1e-2 m) and the
+    `sim` config section."""
+    return {"mujoco": installed_mujoco(), "sim_config_id": config_hash(sim)}
+
+
+def collected_mujoco(record: dict[str, Any]) -> str | None:
+    """The MuJoCo release a manifest (or run.json) was made with; older files name it only
+    under `versions`."""
+    return (record.get("simulator") or {}).get("mujoco") or record.get("versions", {}).get("mujoco")
+
+
+def check_simulator(record: dict[str, Any], where: Path | str, allow: bool = False) -> None:
+    """UserError when `record` (a manifest or run.json) was made under another MuJoCo release
+    than the installed one; with `allow`, a warning instead.
+
+    Mixing releases silently mixes two physics: a model trained on one and evaluated on the
+    other is not the measurement the docs describe.
+    """
+    made, have = collected_mujoco(record), installed_mujoco()
+    if made is None or made == have:
+        return
+    msg = f"{where} was made with MuJoCo {made}, but this install runs MuJoCo {have}"
+    if not allow:
+        raise UserError(f"{msg}; install the locked versions (scripts/setup.sh), recollect the "
+                        "data, or pass --allow-sim-mismatch to use it anyway")
+    log.warning(f"{msg}; continuing because of --allow-sim-mismatch")
+
+
+def check_dataset_simulator(root: Path, allow: bool = False) -> None:
+    """`check_simulator` for data set `root`'s manifest."""
+    check_simulator(read_manifest(root), Path(root) / MANIFEST, allow)
 
 
 def check_config_match(manifest: dict[str, Any], config: dict[str, Any], where: Path) -> None:

@@ -25,12 +25,14 @@ from typing import Any
 
 import numpy as np
 from ropelab.config import Config, config_hash, to_dict
+from ropelab.data import storage
 from ropelab.eval import stats
 from ropelab.eval.episodes import EpisodeSet, load_episodes, make_episode_set, save_episodes
 from ropelab.eval.figures import Curve, curves_by_goal, save_png, strip
 from ropelab.eval.rollout import rollout
 from ropelab.eval.tables import markdown_table
 from ropelab.plan.controllers import CONTROLLERS, has_checkpoint
+from ropelab.train.rundir import check_run_simulator
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, read_json, write_json
 
@@ -130,9 +132,12 @@ def _oracle_records(cfg: Config, eset: EpisodeSet, cache_dir: Path, keep: set[st
 
 def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
              controller: str | None = None, episodes_file: Path | None = None,
-             progress: bool = True) -> Path:
+             progress: bool = True, allow_sim_mismatch: bool = False) -> Path:
     """Evaluate `run` (MPC with its model) or `controller` on paired episodes; returns `out`."""
     _check_who(run, controller)
+    storage.check_dataset_simulator(Path(data), allow_sim_mismatch)
+    if run is not None:
+        check_run_simulator(Path(run), allow_sim_mismatch)
     out = Path(out)
     if episodes_file is not None:
         eset = load_episodes(Path(episodes_file))

@@ -27,11 +27,13 @@ import numpy as np
 from PIL import Image
 
 from ropelab.config import Config, SimConfig, to_dict
+from ropelab.data import storage
 from ropelab.eval.episodes import NAMED_GOALS
 from ropelab.eval.figures import error_plot, save_gif, save_png, strip
 from ropelab.eval.metrics import geom_error, mask_iou, mask_xor
 from ropelab.plan.controllers import has_checkpoint, load_run_planner
 from ropelab.sim.world import RopeWorld
+from ropelab.train.rundir import check_run_simulator
 from ropelab.utils.device import resolve_device
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, write_json
@@ -87,7 +89,8 @@ def parse_start(start: str, sim: SimConfig) -> tuple[SimConfig, np.ndarray, dict
         world.close()
 
 
-def plan_episode(cfg: Config, run: Path, goal: str, start: str, out: Path) -> Path:
+def plan_episode(cfg: Config, run: Path, goal: str, start: str, out: Path,
+                 allow_sim_mismatch: bool = False) -> Path:
     """Plan `cfg.plan.actions` actions with `run`'s model from `start` toward `goal`."""
     from ropelab.sim import goal as named_goal
 
@@ -95,6 +98,9 @@ def plan_episode(cfg: Config, run: Path, goal: str, start: str, out: Path) -> Pa
     if not run.is_dir() or not has_checkpoint(run):
         raise UserError(f"{run} has no checkpoint (checkpoints/best.pt or last.pt): "
                         "train it first with `ropelab train --out RUN`")
+    check_run_simulator(run, allow_sim_mismatch)
+    if ":" in start:
+        storage.check_dataset_simulator(Path(start.rpartition(":")[0]), allow_sim_mismatch)
     is_named = goal in NAMED_GOALS
     if not is_named and not (goal.lower().endswith(".png") or Path(goal).exists()):
         raise UserError(f"unknown goal {goal!r}: use 0, 45, 90, 135 or a path to a PNG")

@@ -26,6 +26,7 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from tqdm import tqdm
 
 from ropelab.config import Config, TrainConfig
+from ropelab.data import storage
 from ropelab.models.base import WorldModel
 from ropelab.train import distributed, rundir
 from ropelab.train.checkpoint import checkpoint_path, load_checkpoint, save_checkpoint, \
@@ -206,7 +207,8 @@ class _StopSignal:
             signal.signal(sig, handler)
 
 
-def train(cfg: Config, data_dir: Path, out: Path, resume: bool = False) -> Path:
+def train(cfg: Config, data_dir: Path, out: Path, resume: bool = False,
+          allow_sim_mismatch: bool = False) -> Path:
     """Train `cfg.model.method` on the data set `data_dir` into the run directory `out`.
 
     Runs as one process, or as one rank of a torchrun job (DDP) with no change. Returns `out`.
@@ -215,6 +217,7 @@ def train(cfg: Config, data_dir: Path, out: Path, resume: bool = False) -> Path:
     """
     data_dir, out = Path(data_dir), Path(out)
     data_hash = rundir.manifest_hash(data_dir)
+    storage.check_dataset_simulator(data_dir, allow_sim_mismatch)
     if resume:
         rundir.check_resume(cfg, out, data_hash)
     else:
