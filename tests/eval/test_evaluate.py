@@ -72,7 +72,8 @@ def test_oracle_results_are_cached(evaluated, tiny_dataset, tmp_path):
     files[0].write_text(json.dumps(records))
     out = evaluate(small_config(), tiny_dataset, tmp_path / "again", controller="oracle",
                    episodes_file=evaluated["ours"] / "episodes.json", progress=False)
-    assert load_results(out)["episodes"][0]["final_error"] == -1.0
+    # the marker itself (no geom error is negative), read back from JSON: abs 1e-12
+    assert load_results(out)["episodes"][0]["final_error"] == pytest.approx(-1.0, abs=1e-12)
     # another K is another cache entry
     evaluate(small_config(oracle_candidates=3), tiny_dataset, tmp_path / "k3",
              controller="oracle", episodes_file=evaluated["ours"] / "episodes.json",

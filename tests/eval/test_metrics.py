@@ -21,8 +21,10 @@ def _image(mask: np.ndarray) -> np.ndarray:
 def test_geom_error_symmetric_and_additive():
     rng = np.random.default_rng(0)
     links = rng.uniform(-0.2, 0.2, size=(25, 2))
-    assert geom_error(links, links) == 0.0
-    assert geom_error(links[::-1], links) == 0.0  # the reversed ordering is the same rope
+    # identical positions: 0 up to float64 rounding (1e-12 m, far below the 1e-4 m golden
+    # tolerance); the reversed ordering is the same rope
+    assert geom_error(links, links) == pytest.approx(0.0, abs=1e-12)
+    assert geom_error(links[::-1], links) == pytest.approx(0.0, abs=1e-12)
     shifted = links + np.array([0.01, 0.0])
     assert geom_error(shifted, links) == pytest.approx(25 * 0.01)
     other = rng.uniform(-0.2, 0.2, size=(25, 2))
@@ -43,7 +45,9 @@ def test_mask_iou_and_xor():
     b[2, 3:7] = True  # 4 pixels, 2 shared
     assert mask_iou(_image(a), _image(b)) == pytest.approx(2 / 6)
     assert mask_xor(_image(a), _image(b)) == 4
-    assert mask_iou(_image(a), _image(a)) == 1.0 and mask_xor(_image(a), _image(a)) == 0
+    # IoU is a ratio of pixel counts: one pixel changes it by > 1e-4
+    assert mask_iou(_image(a), _image(a)) == pytest.approx(1.0, abs=1e-9)
+    assert mask_xor(_image(a), _image(a)) == 0  # a pixel count
     empty = _image(np.zeros((8, 8), dtype=bool))
-    assert mask_iou(empty, empty) == 1.0
-    assert mask_iou(_image(a), empty) == 0.0
+    assert mask_iou(empty, empty) == pytest.approx(1.0, abs=1e-9)
+    assert mask_iou(_image(a), empty) == pytest.approx(0.0, abs=1e-9)

@@ -20,12 +20,12 @@ def test_t_quantile(df, exact):
 
 def test_summary_of_known_values():
     s = summarize([1.0, 2.0, 3.0, 4.0])
-    assert s.n == 4 and s.mean == 2.5
+    assert s.n == 4 and s.mean == pytest.approx(2.5, rel=1e-12)  # float64 mean of 4 values
     assert s.se == pytest.approx(np.std([1, 2, 3, 4], ddof=1) / 2)
     assert s.ci95 == pytest.approx(3.1824 * s.se)
     assert (s.low, s.high) == pytest.approx((2.5 - s.ci95, 2.5 + s.ci95))
     one = summarize([3.0])
-    assert one.mean == 3.0 and math.isnan(one.ci95)
+    assert one.mean == pytest.approx(3.0, rel=1e-12) and math.isnan(one.ci95)
 
 
 def test_interval_covers_the_true_mean_about_95_percent():

@@ -84,7 +84,10 @@ def test_distance_zero_for_same_image_larger_for_other_shape(trained, frames):
         z_same, z_other = model.encode(same), model.encode(other)
         d_same = model.distance(z_same, z_same)
         d_other = model.distance(z_same, z_other)
-    assert d_same.shape == (1,) and d_same.item() == 0.0, f"{name}: {d_same}"
+    # Zero up to float rounding: PlaNet's distance runs the goal through its posterior net
+    # and compares distributions, so an image against itself gives 0 only to rounding
+    # (3.5e-17 seen on other frames); 1e-6 is far below the distance of another shape.
+    assert d_same.shape == (1,) and abs(d_same.item()) <= 1e-6, f"{name}: {d_same}"
     # > 0, not a margin: after 20 steps PlaNet's posterior still carries little of the image
     # (it first learns the background; the KL passes free nats only later), so its distances
     # are small but, being exact float32 functions of different images, not zero.

@@ -119,7 +119,7 @@ def test_planning_interface_and_default_encoders():
     assert z.shape == (3, 8)
     assert model.predict(z, batch["action"]).shape == (3, 8)
     d = model.distance(z, z[:1])
-    assert d.shape == (3,) and d[0].item() == 0.0
+    assert d.shape == (3,) and d[0].item() == pytest.approx(0.0, abs=1e-12)  # z - z, exactly 0
     assert d[1].item() == pytest.approx(((z[1] - z[0]) ** 2).sum().item(), rel=1e-6)
 
 

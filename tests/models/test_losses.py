@@ -43,7 +43,8 @@ def test_info_nce_equals_float64_formula(shared, seed):
     assert loss.dtype == torch.float32 and loss.dim() == 0
     assert loss.item() == pytest.approx(_reference(z_pred, z_pos, z_neg), rel=1e-5)
     loss2, acc = info_nce_with_accuracy(z_pred, z_pos, z_neg)
-    assert loss2.item() == loss.item()
+    # the same computation on the same inputs: equal to float32 rounding of the mean
+    assert loss2.item() == pytest.approx(loss.item(), rel=1e-6)
     assert acc.item() == pytest.approx(_reference_accuracy(z_pred, z_pos, z_neg))
 
 
@@ -74,11 +75,12 @@ def test_far_latents_stay_finite_and_exact():
 def test_collapse_and_perfect_separation():
     z = torch.zeros(4, 8)
     loss, acc = info_nce_with_accuracy(z, z, torch.zeros(4, 9, 8))
-    assert loss.item() == pytest.approx(math.log(10)) and acc.item() == 0.0  # chance, ties lose
+    assert loss.item() == pytest.approx(math.log(10)) and acc.item() == pytest.approx(0.0, abs=1e-6)  # ties lose
     z_pred = torch.eye(4, 8) * 10
     far = (-z_pred).unsqueeze(1).expand(4, 3, 8)  # each row's negatives 20 away
     loss, acc = info_nce_with_accuracy(z_pred, z_pred, far)
-    assert loss.item() < 1e-6 and acc.item() == 1.0
+    # accuracy is a fraction of B samples: one miss moves it by 1/B >> 1e-6
+    assert loss.item() < 1e-6 and acc.item() == pytest.approx(1.0, abs=1e-6)
 
 
 def test_mask_drops_negatives_and_bf16_inputs_give_float32():

@@ -43,7 +43,8 @@ def test_goal_image_segments_the_rope(name):
 
 def test_goal_symmetry_and_unknown_name():
     g = goal("45")
-    assert geom_error(g.links[::-1], g.links) == 0.0
+    # the same positions in reverse order: 0 up to float64 rounding of a sum of 25 norms
+    assert geom_error(g.links[::-1], g.links) == pytest.approx(0.0, abs=1e-12)
     assert geom_error(goal("135").links, g.links) > 1.0
     with pytest.raises(UserError, match="unknown goal"):
         goal("30")

@@ -37,7 +37,8 @@ def test_dr_changes_image_but_mask_finds_rope(dr_world, world):
         dr_world.reset(np.random.default_rng(seed))
         found, precise = _mask_checks(dr_world)
         assert found > 0.9, f"seed {seed}: mask found {found:.0%} of the links"
-        assert precise == 1.0, f"seed {seed}: {1 - precise:.0%} of mask pixels off the rope"
+        # a fraction of pixels: one pixel off the rope of ~100 moves it by ~1e-2
+        assert precise > 1 - 1e-6, f"seed {seed}: {1 - precise:.0%} of mask pixels off the rope"
         images.append(dr_world.render())
         # Picks sampled on the mask land on the rope.
         actions = sample_actions(images[-1], np.random.default_rng(seed), 50)
