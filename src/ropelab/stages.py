@@ -7,6 +7,7 @@ A stage reads only the previous stage's directory (DESIGN.md: nothing flows back
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from ropelab.config import Config
@@ -43,19 +44,39 @@ def run_show(data: Path, out: Path, samples: int = 32, seed: int = 0) -> Path:
     return show(Path(data), Path(out), n=samples, seed=seed)
 
 
-def run_doctor() -> dict:
-    """Print the rendering backend, versions and a test render."""
+def run_doctor(estimate: bool = True) -> dict:
+    """Print the rendering backend, versions, a test render, the CPU and whether it runs bf16
+    natively, and (after a few seconds of calibration) the demo's and quick's wall time."""
+    import torch
+
     from ropelab.sim.render import doctor
+    from ropelab.utils.device import cpu_has_bf16, cpu_model, resolve_device, resolve_precision
 
     report = doctor()
-    try:
-        import torch
+    device = resolve_device("auto")
+    report.update({
+        "torch": torch.__version__, "cuda_available": torch.cuda.is_available(),
+        "cpu": cpu_model(), "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "bf16_native": cpu_has_bf16() if device.type == "cpu" else torch.cuda.is_bf16_supported(),
+        "autocast": str(resolve_precision("auto", device)).removeprefix("torch."),
+    })
+    lines = [f"bf16: {'native' if report['bf16_native'] else 'not native'} on {report['cpu']} "
+             f"-> training and planning run in {report['autocast']} "
+             f"({report['torch_threads']} torch threads, {report['cpu_count']} cores)"]
+    if estimate and report.get("render_ok"):
+        from ropelab import estimate as est
+        from ropelab.study import resolve_profile
 
-        report["torch"] = torch.__version__
-        report["cuda_available"] = torch.cuda.is_available()
-    except ImportError:
-        report["torch"] = "not installed"
+        cal = est.calibrate()
+        report["calibration"] = est.as_dict(cal)
+        for profile in ("demo", "quick"):
+            stages = est.estimate(resolve_profile(profile), cal)
+            report[f"estimate_{profile}_s"] = round(sum(stages.values()))
+            lines.append(f"estimate: `ropelab reproduce --profile {profile}` takes "
+                         f"{est.describe(stages)} here (CPU, +-25%)")
     print(json.dumps(report, indent=2, default=str))
+    print("\n".join(lines))
     return report
 
 

@@ -17,7 +17,6 @@ stage that was interrupted resumes (collect and train with `resume=True`).
 from __future__ import annotations
 
 import dataclasses
-import platform
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -35,15 +34,12 @@ CONDITIONS = ("nodr", "dr")
 
 
 def machine_line() -> str:
-    """CPU model and core count, for the wall-time table."""
+    """CPU model, core count and native bf16, for the wall-time table."""
     import os
 
-    cpu = platform.processor() or "CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
+    from ropelab.utils.device import cpu_has_bf16, cpu_model
+
+    cpu = cpu_model() + (" (bf16)" if cpu_has_bf16() else " (fp32 only)")
     try:
         import torch
 
@@ -173,4 +169,23 @@ def reproduce(profile: str, out: Path, overrides: list[str] | None = None,
             log.info(f"{saved}: profile changed since the last run; stages it affects will rerun")
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out} exists and is not a directory")
-    return Study(cfg, out, allow_sim_mismatch).run()
+    study = Study(cfg, out, allow_sim_mismatch)
+    print_estimate(study)
+    return study.run()
+
+
+def print_estimate(study: Study) -> None:
+    """Log how long the stages still to run will take here (a few seconds of calibration)."""
+    from ropelab import estimate as est
+
+    if study.cfg.train.device == "cuda" or (study.cfg.train.device == "auto"
+                                            and _cuda_available()):
+        return  # the calibration times CPU steps; on a GPU it would mislead
+    stages = est.estimate(study.cfg, est.calibrate(study.cfg))
+    log.info(f"estimate: {est.describe(stages, set(study.records))} on {machine_line()}")
+
+
+def _cuda_available() -> bool:
+    import torch
+
+    return torch.cuda.is_available()

@@ -25,6 +25,18 @@ def resolve_device(name: str = "auto") -> torch.device:
     return torch.device(name)
 
 
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo), for timings that must name their machine."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f
+                        if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or "unknown CPU"
+
+
 def cpu_has_bf16() -> bool:
     """True when this CPU has native bf16 instructions (AVX512-bf16 or AMX-bf16)."""
     try:
