@@ -25,23 +25,20 @@ HEADER = (
 
 def machine() -> str:
     """One line describing this machine: CPU model, core count, OS, Python, torch."""
-    cpu = platform.processor() or "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
+    from importlib import metadata
+
+    from ropelab.utils.device import cpu_features, cpu_model
+
     try:
         import torch
 
         tv = f", torch {torch.__version__}"
     except ImportError:
         tv = ""
-    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, " \
-           f"Python {platform.python_version()}{tv}"
+    features = ", ".join(cpu_features()) or "no AVX2"
+    return f"{cpu_model()} ({features}), {os.cpu_count()} cores, {platform.system()} " \
+           f"{platform.release()}, Python {platform.python_version()}{tv}, " \
+           f"MuJoCo {metadata.version('mujoco')}"
 
 
 def command() -> str:

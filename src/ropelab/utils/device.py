@@ -37,14 +37,25 @@ def cpu_model() -> str:
         return platform.processor() or "unknown CPU"
 
 
-def cpu_has_bf16() -> bool:
-    """True when this CPU has native bf16 instructions (AVX512-bf16 or AMX-bf16)."""
+# /proc/cpuinfo flag -> name, for the features a timing depends on: bf16 autocast is fast only
+# with AVX512-bf16 or AMX-bf16 (emulated without them: 0.75x fp32, docs/benchmarks.md)
+CPU_FEATURES = {"amx_bf16": "AMX-bf16", "avx512_bf16": "AVX512-bf16", "avx512f": "AVX-512",
+                "avx2": "AVX2"}
+
+
+def cpu_features() -> list[str]:
+    """The CPU_FEATURES this CPU has, by name (empty where /proc/cpuinfo is unreadable)."""
     try:
         with open("/proc/cpuinfo") as f:
-            flags = f.read()
+            flags = set(next((line for line in f if line.startswith("flags")), "").split())
     except OSError:
-        return False
-    return "avx512_bf16" in flags or "amx_bf16" in flags
+        return []
+    return [name for flag, name in CPU_FEATURES.items() if flag in flags]
+
+
+def cpu_has_bf16() -> bool:
+    """True when this CPU has native bf16 instructions (AVX512-bf16 or AMX-bf16)."""
+    return bool({"AMX-bf16", "AVX512-bf16"} & set(cpu_features()))
 
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype:

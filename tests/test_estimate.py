@@ -1,0 +1,62 @@
+"""Wall-time estimates: one per stage the study runs, proportional to the calibrated unit costs,
+and `ropelab doctor` prints the bf16 line and the demo/quick estimates."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+from ropelab.cli import main
+from ropelab.estimate import Calibration, describe, estimate
+from ropelab.study import resolve_profile
+
+
+def _calibration(**changes) -> Calibration:
+    base = Calibration(reset_s=0.03, action_s=0.008, render_s=0.0006, precision="float32",
+                       batch_size=128, train_step_s={"ours": 1.0},
+                       plan_action_s={"ours": 0.005}, cores=2)
+    return dataclasses.replace(base, **changes)
+
+
+def test_one_estimate_per_stage_of_the_study():
+    cfg = resolve_profile("quick")
+    stages = estimate(cfg, _calibration())
+    methods, controllers = cfg.study.methods, cfg.study.controllers
+    expected = {f"collect/{c}" for c in ("nodr", "dr")}
+    expected |= {f"train/{m}/{c}" for m in methods for c in ("nodr", "dr")}
+    expected |= {f"eval/{x}/{c}" for x in (*methods, *controllers) for c in ("nodr", "dr")}
+    assert set(stages) == expected
+    assert all(s > 0 for s in stages.values())
+
+
+def test_training_time_scales_with_the_step_time():
+    cfg = resolve_profile("demo")
+    slow = estimate(cfg, _calibration(train_step_s={"ours": 2.0}))
+    fast = estimate(cfg, _calibration())
+    # train stages = steps x step time + a constant per stage: twice the step, twice the
+    # variable part (the constant cancels in the difference); 1e-9 s is float rounding
+    for key in ("train/ours/nodr",):
+        assert slow[key] - fast[key] == pytest.approx(fast[key] - 3.0, rel=1e-9)
+    assert slow["collect/nodr"] == pytest.approx(fast["collect/nodr"], rel=1e-12)
+    # cfm is scaled from ours by its measured ratio (fp32 here)
+    assert fast["train/cfm/nodr"] != pytest.approx(fast["train/ours/nodr"], rel=1e-3)
+
+
+def test_describe_skips_finished_stages():
+    stages = {"collect/nodr": 60.0, "train/ours/nodr": 240.0, "eval/noop/nodr": 60.0}
+    assert describe(stages).startswith("about 6 min")
+    assert "1 stage(s) already done" in describe(stages, {"collect/nodr"})
+
+
+def test_doctor_prints_bf16_and_estimates(capsys):
+    assert main(["doctor"]) == 0
+    out = capsys.readouterr().out
+    report = json.loads(out[:out.rindex("}") + 1])
+    assert isinstance(report["bf16_native"], bool) and report["torch_threads"] >= 1
+    assert report["cpu"] and report["estimate_demo_s"] < report["estimate_quick_s"]
+    lines = out[out.rindex("}") + 1:].strip().splitlines()
+    assert lines[0].startswith("bf16: ") and "torch threads" in lines[0]
+    assert any("--profile demo" in line and "min" in line for line in lines)
+    assert any("--profile quick" in line for line in lines)
