@@ -1,6 +1,7 @@
 """Markdown tables in the paper's layout: rows = methods, columns 90°, 0°, 135°, 45°, random.
 
-Cells are "mean ± half-width of the 95% CI" of the final geom error; when the paper's numbers
+Cells are "mean ± half-width of the 95% CI" of the final geom error (for a seed-level bootstrap
+interval, `format_nested`, the longer of its two sides); when the paper's numbers
 are passed in, each cell also shows the paper's value in parentheses, so a reader compares
 orderings between methods (our simulator is not the paper's; absolute values differ).
 """
@@ -10,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from ropelab.eval.stats import Summary
+from ropelab.eval.stats import NestedSummary, Summary
 
 PAPER_GOALS = ("90", "0", "135", "45", "random")  # the paper's column order (Tables 1-3)
 
@@ -20,13 +21,36 @@ def goal_label(goal: str) -> str:
     return f"{goal}°" if goal.isdigit() else goal
 
 
-def format_cell(s: Summary | None, digits: int = 2) -> str:
+def format_cell(s: Summary | NestedSummary | None, digits: int = 2) -> str:
     """"1.07 ± 0.12"; a single episode has no interval; a missing goal is "–"."""
+    if isinstance(s, NestedSummary):
+        return format_nested(s, digits)
     if s is None or s.n == 0:
         return "–"
     if math.isnan(s.ci95):
         return f"{s.mean:.{digits}f}"
     return f"{s.mean:.{digits}f} ± {s.ci95:.{digits}f}"
+
+
+def format_nested(s: NestedSummary, digits: int = 2) -> str:
+    """"0.35 ± 0.08" for a percentile bootstrap interval, with ± max(mean − low, high − mean).
+
+    The tables keep one cell style (mean ± half-width), and a percentile interval need not be
+    symmetric (gap closure, a ratio, is skewed): the longer side never displays the interval
+    narrower than it is on either side. The exact endpoints are in `low` / `high`. An undefined
+    statistic is "n/a" (its `reason` says why); no interval (one episode) shows the mean alone.
+    """
+    if math.isnan(s.mean):
+        return "n/a"
+    if math.isnan(s.low) or math.isnan(s.high):
+        return f"{s.mean:.{digits}f}"
+    half = s.half_width
+    return f"{s.mean:.{digits}f} ± " + ("∞" if math.isinf(half) else f"{half:.{digits}f}")
+
+
+def _excludes_zero(s: Summary | NestedSummary | None) -> bool:
+    """The 95% interval exists and lies on one side of 0."""
+    return s is not None and not math.isnan(s.low) and (s.low > 0 or s.high < 0)
 
 
 def markdown_table(rows: Mapping[str, Mapping[str, Summary]],
@@ -61,7 +85,7 @@ def markdown_table(rows: Mapping[str, Mapping[str, Summary]],
     return text
 
 
-def paired_table(diffs: Mapping[str, Mapping[str, Summary]],
+def paired_table(diffs: Mapping[str, Mapping[str, Summary | NestedSummary]],
                  goals: Sequence[str] = PAPER_GOALS, digits: int = 2) -> str:
     """Paired differences (label "A − B" -> goal -> Summary) with a verdict per cell.
 
@@ -75,7 +99,7 @@ def paired_table(diffs: Mapping[str, Mapping[str, Summary]],
         for g in goals:
             s = per_goal.get(g)
             cell = format_cell(s, digits)
-            if s is not None and s.n > 1 and (s.low > 0 or s.high < 0):
+            if _excludes_zero(s):
                 cell = f"**{cell}**"
             cells.append(cell)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
