@@ -221,7 +221,7 @@ def nested_summary(values: ArrayLike, *, strata: ArrayLike | None = None,
 
     With one seed (or a 1-D controller result) this is the percentile bootstrap over
     episodes: its half-width is about z_0.975 sd_ddof0 / sqrt(E), against t's
-    t_{0.975,E-1} sd_ddof1 / sqrt(E); narrower by 1.5% at E = 150, by 9% at E = 20.
+    t_{0.975,E-1} sd_ddof1 / sqrt(E); narrower by 1% at E = 150, by 9% at E = 20.
     With few seeds the seed draw sees (S-1)/S of the seed variance and no t-quantile, so when
     seeds dominate the variance the interval undercovers (docs/evaluation.md has the numbers).
     Deterministic given `seed`; 2000 resamples of 3 x 150 values take a few milliseconds.
