@@ -203,6 +203,18 @@ def _check_resamples(n_resamples: int) -> None:
         raise ValueError(f"n_resamples must be >= 40, got {n_resamples}")
 
 
+def _interval(mean: float, replicates: np.ndarray, n_seeds: int, n_seeds_ref: int,
+              n_episodes: int, seed_means: tuple[float, ...], n_resamples: int,
+              reason: str = "") -> NestedSummary:
+    if n_episodes < 2:
+        nan = float("nan")
+        return NestedSummary(mean, nan, nan, n_seeds, n_episodes, seed_means, n_seeds_ref,
+                             n_resamples, reason or "fewer than 2 episodes: no interval")
+    low, high = _percentile_interval(replicates)
+    return NestedSummary(mean, low, high, n_seeds, n_episodes, seed_means, n_seeds_ref,
+                         n_resamples, reason)
+
+
 def nested_summary(values: ArrayLike, *, strata: ArrayLike | None = None,
                    n_resamples: int = BOOTSTRAP_RESAMPLES,
                    seed: int = BOOTSTRAP_SEED) -> NestedSummary:
@@ -234,18 +246,6 @@ def nested_summary(values: ArrayLike, *, strata: ArrayLike | None = None,
     return _interval(mean, _replicate_means([x], strata_, n_resamples, seed, False)[0],
                      x.shape[0], 0, x.shape[1], tuple(float(m) for m in per_seed),
                      n_resamples)
-
-
-def _interval(mean: float, replicates: np.ndarray, n_seeds: int, n_seeds_ref: int,
-              n_episodes: int, seed_means: tuple[float, ...], n_resamples: int,
-              reason: str = "") -> NestedSummary:
-    if n_episodes < 2:
-        nan = float("nan")
-        return NestedSummary(mean, nan, nan, n_seeds, n_episodes, seed_means, n_seeds_ref,
-                             n_resamples, reason or "fewer than 2 episodes: no interval")
-    low, high = _percentile_interval(replicates)
-    return NestedSummary(mean, low, high, n_seeds, n_episodes, seed_means, n_seeds_ref,
-                         n_resamples, reason)
 
 
 def nested_difference(a: ArrayLike, b: ArrayLike, *, paired_seeds: bool = False,
