@@ -265,7 +265,10 @@ class _Trainer:
 
     def _restore(self) -> None:
         path = checkpoint_path(self.out, "last")
-        ckpt = load_checkpoint(path, map_location=self.device)
+        # Loaded on the CPU: RNG states must be CPU tensors (torch.set_rng_state refuses a CUDA
+        # one), and load_state_dict copies weights and optimizer moments to the device, leaving
+        # Adam's step counters on the CPU, where an uninterrupted run keeps them.
+        ckpt = load_checkpoint(path)
         missing = RESUME_KEYS - set(ckpt)
         if missing:
             raise UserError(f"--resume: {path} lacks {sorted(missing)} (written by another "
