@@ -30,7 +30,7 @@ def test_fixed_seed_gives_the_same_interval_and_another_seed_another():
     a, b = nested_summary(x), nested_summary(x)
     # Same inputs, same generator seed: identical bits; the tolerance is 4 ulp of O(1) values.
     assert (a.low, a.high) == pytest.approx((b.low, b.high), rel=1e-15, abs=0)
-    c = nested_summary(x, seed=1)
+    c = nested_summary(x, bootstrap_seed=1)
     assert abs(c.low - a.low) + abs(c.high - a.high) > 1e-6
     assert (a.n_seeds, a.n_episodes, a.n_resamples) == (3, 150, 2000)
     assert a.mean == pytest.approx(x.mean(axis=1).mean(), abs=EXACT)
@@ -65,8 +65,9 @@ def test_interval_covers_the_true_mean_at_about_the_nominal_rate():
     hits = flat_hits = 0
     for i in range(200):
         x = _study(np.random.default_rng([7, i]), 3, 150, seed_sd=0.05)
-        s = nested_summary(x, n_resamples=1000, seed=i)  # 1000: endpoints to ~4%, 2x faster
-        f = nested_summary(x.ravel(), n_resamples=500, seed=i)
+        # 1000 resamples: endpoints to ~4%, at half the time of the default 2000
+        s = nested_summary(x, n_resamples=1000, bootstrap_seed=i)
+        f = nested_summary(x.ravel(), n_resamples=500, bootstrap_seed=i)
         hits += s.low < 1.0 < s.high
         flat_hits += f.low < 1.0 < f.high
     # Nominal 0.95 +- 3 binomial s.d. over 200 studies (0.015 each) is [0.90, 0.99]; the

@@ -171,7 +171,7 @@ def _episode_counts(rng: np.random.Generator, strata: np.ndarray, n_resamples: i
 
 
 def _replicate_means(operands: Sequence[np.ndarray], strata: np.ndarray, n_resamples: int,
-                     seed: int, paired_seeds: bool) -> list[np.ndarray]:
+                     bootstrap_seed: int, paired_seeds: bool) -> list[np.ndarray]:
     """Per operand, (B,) bootstrap replicates of its mean of per-seed means.
 
     One set of episode multiplicities is drawn first and applied to every operand (episodes
@@ -179,7 +179,7 @@ def _replicate_means(operands: Sequence[np.ndarray], strata: np.ndarray, n_resam
     or once for all when `paired_seeds`. Each operand's replicate is the mean over resampled
     seeds of the mean over resampled episodes.
     """
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(bootstrap_seed)
     counts = _episode_counts(rng, strata, n_resamples)
     n_ep = strata.size
     out, weights = [], None
@@ -217,7 +217,7 @@ def _interval(mean: float, replicates: np.ndarray, n_seeds: int, n_seeds_ref: in
 
 def nested_summary(values: ArrayLike, *, strata: ArrayLike | None = None,
                    n_resamples: int = BOOTSTRAP_RESAMPLES,
-                   seed: int = BOOTSTRAP_SEED) -> NestedSummary:
+                   bootstrap_seed: int = BOOTSTRAP_SEED) -> NestedSummary:
     """Mean of per-seed means of values[seed, episode] with a two-level bootstrap interval.
 
     Each resample draws S seeds with replacement, then E episodes with replacement, and
@@ -236,21 +236,21 @@ def nested_summary(values: ArrayLike, *, strata: ArrayLike | None = None,
     t_{0.975,E-1} sd_ddof1 / sqrt(E); narrower by 1% at E = 150, by 9% at E = 20.
     With few seeds the seed draw sees (S-1)/S of the seed variance and no t-quantile, so when
     seeds dominate the variance the interval undercovers (docs/evaluation.md has the numbers).
-    Deterministic given `seed`; 2000 resamples of 3 x 150 values take a few milliseconds.
+    Deterministic given `bootstrap_seed`; 2000 resamples of 3 x 150 values take a few milliseconds.
     """
     _check_resamples(n_resamples)
     x = _rows(values, "values")
     strata_ = _strata(strata, x.shape[1])
     per_seed = x.mean(axis=1)
     mean = float(per_seed.mean())
-    return _interval(mean, _replicate_means([x], strata_, n_resamples, seed, False)[0],
+    return _interval(mean, _replicate_means([x], strata_, n_resamples, bootstrap_seed, False)[0],
                      x.shape[0], 0, x.shape[1], tuple(float(m) for m in per_seed),
                      n_resamples)
 
 
 def nested_difference(a: ArrayLike, b: ArrayLike, *, paired_seeds: bool = False,
                       strata: ArrayLike | None = None, n_resamples: int = BOOTSTRAP_RESAMPLES,
-                      seed: int = BOOTSTRAP_SEED) -> NestedSummary:
+                      bootstrap_seed: int = BOOTSTRAP_SEED) -> NestedSummary:
     """a - b (means of per-seed means) on the same episodes, with the two-level interval.
 
     `a` and `b` are [seed, episode] (a trained method) or [episode] (a controller, one row:
@@ -274,7 +274,8 @@ def nested_difference(a: ArrayLike, b: ArrayLike, *, paired_seeds: bool = False,
     strata_ = _strata(strata, xa.shape[1])
     ma, mb = xa.mean(axis=1), xb.mean(axis=1)
     per_seed = ma - mb if paired_seeds else ma - mb.mean()
-    ra, rb = _replicate_means([xa, xb], strata_, n_resamples, seed, paired_seeds)
+    ra, rb = _replicate_means([xa, xb], strata_, n_resamples, bootstrap_seed,
+                              paired_seeds)
     return _interval(float(ma.mean() - mb.mean()), ra - rb, xa.shape[0], xb.shape[0],
                      xa.shape[1], tuple(float(m) for m in per_seed), n_resamples)
 
@@ -282,7 +283,7 @@ def nested_difference(a: ArrayLike, b: ArrayLike, *, paired_seeds: bool = False,
 def gap_closure(method: ArrayLike, noop: ArrayLike, oracle: ArrayLike,
                 oracle_mask: ArrayLike | None = None, *, strata: ArrayLike | None = None,
                 rel_tol: float = GAP_REL_TOL, n_resamples: int = BOOTSTRAP_RESAMPLES,
-                seed: int = BOOTSTRAP_SEED) -> NestedSummary:
+                bootstrap_seed: int = BOOTSTRAP_SEED) -> NestedSummary:
     """G = (noop - method) / (noop - oracle): the share of the noop-to-oracle gap closed.
 
     A ratio of means over the episodes (SoftGym's normalised performance), not a mean of
@@ -321,7 +322,8 @@ def gap_closure(method: ArrayLike, noop: ArrayLike, oracle: ArrayLike,
         return NestedSummary(nan, nan, nan, xm.shape[0], n_used, per_seed, xn.shape[0],
                              n_resamples, f"noop - oracle = {den:.3g} <= {tol:.3g} "
                              f"({rel_tol:g} of noop's mean): the oracle does not beat noop")
-    rm, rn, ro = _replicate_means([xm, xn, xo], strata_, n_resamples, seed, False)
+    rm, rn, ro = _replicate_means([xm, xn, xo], strata_, n_resamples, bootstrap_seed,
+                                  False)
     num_b, den_b = rn - rm, rn - ro
     ok = den_b > rel_tol * np.abs(rn)
     reps = np.where(ok, num_b / np.where(ok, den_b, 1.0), np.sign(num_b) * np.inf)
@@ -345,7 +347,7 @@ def by_goal(stat: Callable[..., NestedSummary], *operands: Mapping[str, ArrayLik
     passes the goal of each episode as `strata`: episodes are redrawn within their goal, so
     the pooled estimate keeps the design's episodes per goal instead of adding the variance of
     a random goal mix the design does not have. Goals: `goals`, else those every operand has,
-    in the first operand's order. kwargs (n_resamples, seed, ...) go to `stat` unchanged.
+    in the first operand's order. kwargs (n_resamples, bootstrap_seed, ...) go to `stat`.
     """
     keys = list(goals) if goals is not None else [g for g in operands[0]
                                                   if all(g in o for o in operands)]
