@@ -9,8 +9,8 @@ Default: for each method, time optimizer steps at batch 128 under
   bf16     ... with bf16 autocast, weights NCHW
   bf16+CL  ... and channels_last weights (also timed on the default heap, to isolate the heap)
   +compile ... and torch.compile
-  +encode_once  bf16+CL with a model built with encode_once=True on sequence batches
-           (12 trajectories x 11 frames -> 120 transitions per step)
+  +encode_once  bf16+CL and fp32+CL with a model built with encode_once=True on sequence
+           batches (12 trajectories x 11 frames -> 120 transitions per step)
 and write section "train" of docs/benchmarks.md: medians over `--rounds` rounds, each round a
 fresh process per heap setting. Images are random uint8 (throughput does not depend on
 content). `--steps` sets the timed steps per configuration.
@@ -158,9 +158,11 @@ def bench_heap(heap: str, steps: int) -> dict[str, dict[str, float]]:
                                        True)):
             rates[m][f"{name}, {KEEP}"] = _rate(_trainer_step(_model(m, cl), tb, dtype, comp),
                                                 BATCH, steps)
-        rates[m][f"bf16 + channels_last + encode_once, {KEEP}"] = _rate(
-            _trainer_step(_model(m, True, encode_once=True), sb, torch.bfloat16),
-            SEQ_B * SEQ_T, steps)
+        # encode_once in both precisions: on a CPU without native bf16 the fp32 row is the one
+        # that applies (the trainer's precision auto picks fp32 there)
+        for name, dtype in (("bf16", torch.bfloat16), ("fp32", torch.float32)):
+            rates[m][f"{name} + channels_last + encode_once, {KEEP}"] = _rate(
+                _trainer_step(_model(m, True, encode_once=True), sb, dtype), SEQ_B * SEQ_T, steps)
     return rates
 
 

@@ -1,19 +1,20 @@
 # The README's main job: ours and cfm against the reference controllers on the no-DR goals,
-# Table 1's layout, in about 10 minutes on a 2-core CPU. How the sizes were chosen: see
-# docs/results.md ("Profiles").
+# Table 1's layout. Sized to finish within ~25 minutes on a 2-core fp32-only CPU (Skylake-SP,
+# estimated) and in ~8 on one with native bf16 (measured); what the smaller budget costs in
+# quality against the earlier 800 x 10 x 5 epochs: docs/results.md ("Profiles").
 data:
-  trajectories: 800     # 8,000 transitions: ~85 s to collect on 2 cores
+  trajectories: 500     # 5,000 transitions
   length: 10
-  test_trajectories: 80
+  test_trajectories: 50
 train:
-  epochs: 5             # ~310 steps of batch 128; the contrastive loss leaves chance at ~50-80
+  epochs: 3             # 117 steps of batch 128; the contrastive loss leaves chance at ~12 (LN)
   batch_size: 128
 plan:
   candidates: 100       # CFM
   actions: 20           # paper
 eval:
   episodes: 10          # per goal: 50 paired episodes per row
-  oracle_candidates: 20 # the oracle's K (it simulates every candidate: ~6 s per episode)
+  oracle_candidates: 20 # the oracle's K (it simulates every candidate)
 study:
   methods: ["ours", "cfm"]
   controllers: ["random", "noop", "oracle"]

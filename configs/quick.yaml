@@ -1,7 +1,5 @@
 # The whole study (all five methods, with and without DR) in about an hour on a 2-core CPU,
 # still showing real learning. How the sizes were chosen: see docs/results.md ("Profiles").
-# data/train/plan/eval equal the demo's, so a demo study directory is a head start (its
-# stages are reused when you run quick in a copy of it).
 data:
   trajectories: 800     # 8,000 transitions per condition
   length: 10
