@@ -37,7 +37,7 @@ from ropelab.utils.device import resolve_device  # noqa: E402
 from ropelab.utils.seeding import make_rng  # noqa: E402
 
 K = 100  # CFM's candidate count
-TARGET = 20.0  # issue 5: batched scoring >= 20x faster than the one-by-one loop
+TARGET = 20.0  # batched scoring must be >= 20x faster than the one-by-one loop
 
 
 def bench_scoring(repeat: int) -> tuple[str, dict[str, float]]:
@@ -85,7 +85,7 @@ def bench_episodes(data: Path, run: Path, episodes: int, oracle_actions: int) ->
     ep = eset.episodes[0]
     world.set_state(ep.start_state)
     oracle = OracleController(K)
-    oracle.reset(ep, world)
+    oracle.reset(ep.goal_image, ep.goal_links)
     rng, image = make_rng(ep.seed), world.render()
     t0 = time.perf_counter()
     for _ in range(oracle_actions):

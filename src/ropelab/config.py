@@ -17,6 +17,7 @@ from typing import Any, TypeVar, get_type_hints
 
 import yaml
 
+from ropelab.task import PAPER_GOALS, ROPE_RGB_THRESHOLD
 from ropelab.utils.errors import UserError
 
 
@@ -46,7 +47,7 @@ class SimConfig:
     reset_force_links: tuple[int, ...] = (3, 8, 10, 20)  # links pushed at reset (CFM)
     reset_force_steps: int = 130  # steps with the reset forces on (CFM)
     reset_settle_steps: int = 50  # steps with no force after the reset forces (CFM)
-    rope_rgb_threshold: int = 150  # rope mask: all channels > this (CFM), undistorted colours
+    rope_rgb_threshold: int = ROPE_RGB_THRESHOLD  # rope mask: all channels > this (CFM)
 
 
 @dataclass
@@ -144,7 +145,7 @@ class PlanConfig:
 class EvalConfig:
     """The paired evaluation: the same saved episode list for every method and controller."""
 
-    goals: tuple[str, ...] = ("90", "0", "135", "45", "random")  # paper's column order
+    goals: tuple[str, ...] = PAPER_GOALS  # goals to evaluate, in the paper's column order
     episodes: int = 20  # episodes per goal (CFM: 1,000)
     seed: int = 0  # seeds the episode list
     workers: int = 0  # episode worker processes; 0 means all cores

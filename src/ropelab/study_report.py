@@ -18,7 +18,8 @@ from typing import Any
 import yaml
 
 from ropelab.config import PROFILE_DIR
-from ropelab.eval.tables import PAPER_GOALS
+from ropelab.data.storage import MANIFEST
+from ropelab.task import PAPER_GOALS
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, read_json
 
@@ -117,12 +118,12 @@ def _data_section(study: Path, figures: Path) -> list[str]:
 
     parts = ["## Data samples and goal images\n"]
     for d in sorted((study / "data").glob("*-*")):
-        if not (d / "manifest.json").is_file():
+        if not (d / MANIFEST).is_file():
             continue
         png = figures / f"samples-{d.name.split('-')[0]}.png"
         if not png.is_file():
             show(d, png, n=24, seed=0)
-        m = read_json(d / "manifest.json")
+        m = read_json(d / MANIFEST)
         counts = m.get("counts", {})
         parts.append(f"`{d.name}`: {counts}\n\n![samples]({png.relative_to(study)})\n")
     return parts

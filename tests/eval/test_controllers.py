@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ropelab.eval.metrics import geom_error
 from ropelab.eval.rollout import run_episode
 from ropelab.plan.controllers import NoopController, OracleController, RandomController
 from ropelab.sim.world import RopeWorld
+from ropelab.task import geom_error
 
 ACTIONS = 5  # short episodes keep the oracle (K + 1 drags per action) cheap
 K = 6
@@ -17,8 +17,8 @@ K = 6
 class RecordingOracle(OracleController):
     """The oracle, also remembering the true error it expected from each chosen action."""
 
-    def reset(self, episode, world):
-        super().reset(episode, world)
+    def reset(self, goal_image, goal_links=None):
+        super().reset(goal_image, goal_links)
         self.expected: list[float] = []
 
     def act(self, world, image, rng):

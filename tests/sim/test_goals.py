@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ropelab.config import SimConfig
-from ropelab.eval import geom_error
+from ropelab.task import geom_error
 from ropelab.sim import camera, goal, rope_mask
 from ropelab.utils.errors import UserError
 

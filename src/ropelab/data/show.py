@@ -15,10 +15,10 @@ import numpy as np
 
 from ropelab.config import SimConfig
 from ropelab.data.storage import open_dataset
+from ropelab.task import NAMED_GOALS
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write
 
-GOALS = ("0", "45", "90", "135")
 PAIRS_PER_ROW = 8  # sample pairs per row (16 image columns)
 PANEL_IN = 0.8  # inches per image panel
 DPI = 100
@@ -26,13 +26,9 @@ DPI = 100
 
 def _action_pixels(action: np.ndarray, sim: SimConfig, size: int) -> tuple[np.ndarray, ...]:
     """Pick point and drag target of `action` in pixel coordinates (x right, y down)."""
-    from ropelab.sim import camera
+    from ropelab.sim.draw import action_endpoints
 
-    pick_xy = camera.image_to_world(action[:2], sim)
-    target_uv = camera.world_to_image(pick_xy + camera.displacement_to_world(action[2:], sim),
-                                      sim)
-    to_px = lambda uv: (np.asarray(uv) + 1) * size / 2 - 0.5  # noqa: E731  pixel centres
-    return to_px(action[:2]), to_px(target_uv)
+    return tuple((uv + 1) * size / 2 - 0.5 for uv in action_endpoints(action, sim))  # centres
 
 
 def show(root: Path, out_png: Path, n: int = 32, seed: int = 0) -> Path:
@@ -77,8 +73,8 @@ def show(root: Path, out_png: Path, n: int = 32, seed: int = 0) -> Path:
                             arrowprops={"arrowstyle": "->", "color": "red", "lw": 0.8})
                 ax.set_xlim(-0.5, size - 0.5)
                 ax.set_ylim(size - 0.5, -0.5)
-    span = cols // len(GOALS)
-    for g, name in enumerate(GOALS):
+    span = cols // len(NAMED_GOALS)
+    for g, name in enumerate(NAMED_GOALS):
         ax = fig.add_subplot(grid[rows, g * span:(g + 1) * span])
         ax.imshow(goal(name, sim).image, interpolation="nearest")
         ax.set_axis_off()

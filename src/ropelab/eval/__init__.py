@@ -1,5 +1,5 @@
-"""ropelab.eval — the paired evaluation; the metrics are re-exported here."""
+"""ropelab.eval — the paired evaluation; the task's metrics are re-exported here."""
 
-from ropelab.eval.metrics import geom_error, mask_iou, mask_xor
+from ropelab.task import geom_error, mask_iou, mask_xor
 
 __all__ = ["geom_error", "mask_iou", "mask_xor"]

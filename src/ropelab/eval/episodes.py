@@ -31,13 +31,12 @@ import numpy as np
 from PIL import Image
 
 from ropelab.config import EvalConfig, RandomizationConfig, SimConfig, from_dict, to_dict
+from ropelab.task import ALL_GOALS, RANDOM_GOAL
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_user_json, write_json
 from ropelab.utils.seeding import child_seed, make_rng
 
 FORMAT = "ropelab-episodes-v1"
-NAMED_GOALS = ("0", "45", "90", "135")
-ALL_GOALS = (*NAMED_GOALS, "random")  # position = the goal's key in child_seed
 _STREAM_EPISODE, _STREAM_GOAL_TRAJ = 1, 2  # child_seed streams under EvalConfig.seed
 
 
@@ -145,7 +144,7 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
         raise UserError(f"{data_dir} was collected with another sim config than the one given; "
                         "evaluate with the data set's sim config (drop the sim.* overrides)")
     sim = ds.sim
-    if "random" in eval_cfg.goals and n_test < 2:
+    if RANDOM_GOAL in eval_cfg.goals and n_test < 2:
         raise UserError(f"{data_dir}: a 'random' goal needs >= 2 test trajectories")
     rcfg = randomization or ds.randomization or RandomizationConfig()
     test = ds.split("test")
@@ -157,7 +156,7 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
     try:
         for g in eval_cfg.goals:
             gkey = ALL_GOALS.index(g)
-            fixed = None if g == "random" else named_goal(g, sim)
+            fixed = None if g == RANDOM_GOAL else named_goal(g, sim)
             for j in range(eval_cfg.episodes):
                 seed = child_seed(eval_cfg.seed, _STREAM_EPISODE, gkey, j)
                 start = int(starts[j % n_test])
@@ -187,12 +186,6 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
             "test_trajectories": int(n_test), "eval": to_dict(eval_cfg),
             "randomization": to_dict(rcfg) if eval_cfg.dr else None}
     return EpisodeSet(episodes, sim, meta)
-
-
-def make_episodes(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None = None,
-                  randomization: RandomizationConfig | None = None) -> list[Episode]:
-    """The episode list alone (see `make_episode_set`)."""
-    return make_episode_set(data_dir, eval_cfg, sim, randomization).episodes
 
 
 def save_episodes(path: Path, eset: EpisodeSet) -> Path:

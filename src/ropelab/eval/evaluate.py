@@ -24,13 +24,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from ropelab.config import Config, config_hash, to_dict
+from ropelab.data.storage import MANIFEST
 from ropelab.eval import stats
 from ropelab.eval.episodes import EpisodeSet, load_episodes, make_episode_set, save_episodes
-from ropelab.eval.figures import Curve, curves_by_goal, save_png, strip
+from ropelab.eval.figures import Curve, curves_by_goal
 from ropelab.eval.rollout import rollout
 from ropelab.eval.tables import markdown_table
-from ropelab.plan.controllers import CONTROLLERS, has_checkpoint
+from ropelab.plan.controllers import CONTROLLERS
+from ropelab.sim.draw import save_png, strip
+from ropelab.task import PAPER_GOALS
+from ropelab.train.checkpoint import load_checkpoint, resolve
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, read_json, write_json
 
@@ -43,11 +48,7 @@ def _check_who(run: Path | None, controller: str | None) -> None:
     if controller is not None and controller not in CONTROLLERS:
         raise UserError(f"unknown controller {controller!r}: use {', '.join(CONTROLLERS)}")
     if run is not None:
-        if not Path(run).is_dir():
-            raise UserError(f"run directory not found: {run}")
-        if not has_checkpoint(Path(run)):
-            raise UserError(f"{run} has no checkpoint (checkpoints/best.pt or last.pt): "
-                            "train it first with `ropelab train --out RUN`")
+        resolve(Path(run))
 
 
 def run_facts(run: Path) -> dict[str, Any]:
@@ -56,17 +57,15 @@ def run_facts(run: Path) -> dict[str, Any]:
     The method comes from the checkpoint; DR from the manifest of the data set that run.json's
     `data_dir` names (`config.data.dr`), when that data set is still readable.
     """
-    from ropelab.train.checkpoint import checkpoint_path, load_checkpoint
-
-    which = "best" if checkpoint_path(run, "best").is_file() else "last"
-    method = load_checkpoint(checkpoint_path(run, which))["method"]
+    path = resolve(run)
+    method = load_checkpoint(path)["method"]
     dr = None
     run_json = Path(run) / "run.json"
     data_dir = read_json(run_json).get("data_dir") if run_json.is_file() else None
-    manifest = Path(data_dir) / "manifest.json" if data_dir else None
+    manifest = Path(data_dir) / MANIFEST if data_dir else None
     if manifest is not None and manifest.is_file():
         dr = bool(read_json(manifest)["config"]["data"]["dr"])
-    return {"method": method, "checkpoint": which, "trained_with_dr": dr,
+    return {"method": method, "checkpoint": path.stem, "trained_with_dr": dr,
             "data_dir": data_dir}
 
 
@@ -218,8 +217,6 @@ def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[
 
 def cfg_goal_order(summary: dict[str, Any]) -> list[str]:
     """Goals in the paper's column order first, then any others."""
-    from ropelab.eval.tables import PAPER_GOALS
-
     return [g for g in PAPER_GOALS if g in summary] + [g for g in summary if g not in PAPER_GOALS]
 
 

@@ -1,6 +1,6 @@
 """Compare several evaluations of the SAME episode list: table, paired differences, figures.
 
-The study report (built by the lead on top of these functions) calls `compare(...)` per table;
+The study report (`ropelab.study_report`) calls `compare(...)` once per table;
 `write_comparison` writes a self-contained `comparison.md` with the paper-layout table (with
 the paper's numbers beside ours when given), paired differences against a reference row,
 error-vs-action curves across methods and the Figure-5 grid toward the 90° goal.
@@ -19,7 +19,8 @@ import numpy as np
 from ropelab.eval.evaluate import error_curves, load_results, load_summary
 from ropelab.eval.figures import curves_by_method, figure5_grid
 from ropelab.eval.stats import Summary, paired_difference
-from ropelab.eval.tables import PAPER_GOALS, markdown_table, paired_table
+from ropelab.eval.tables import markdown_table, paired_table
+from ropelab.task import PAPER_GOALS
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write
 

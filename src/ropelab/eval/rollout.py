@@ -27,9 +27,9 @@ from tqdm import tqdm
 
 from ropelab.config import EvalConfig, PlanConfig, SimConfig
 from ropelab.eval.episodes import Episode, EpisodeSet
-from ropelab.eval.metrics import geom_error, mask_iou, mask_xor
 from ropelab.plan.controllers import Controller, build_controller
 from ropelab.sim.world import RopeWorld
+from ropelab.task import geom_error, mask_iou, mask_xor
 from ropelab.utils.device import resolve_device
 from ropelab.utils.seeding import make_rng
 
@@ -51,7 +51,7 @@ def run_episode(controller: Controller, world: RopeWorld, episode: Episode, acti
     t0 = time.perf_counter()
     world.apply_dr(episode.dr)
     world.set_state(episode.start_state)
-    controller.reset(episode, world)
+    controller.reset(episode.goal_image, episode.goal_links)
     rng = make_rng(episode.seed)
     image = world.render()
     frames = [image] if keep_frames else None

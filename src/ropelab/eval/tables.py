@@ -11,8 +11,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 from ropelab.eval.stats import Summary
-
-PAPER_GOALS = ("90", "0", "135", "45", "random")  # the paper's column order (Tables 1-3)
+from ropelab.task import PAPER_GOALS
 
 
 def goal_label(goal: str) -> str:

@@ -14,6 +14,9 @@ candidates, and `random` executes the first candidate the others would have scor
   episode's own world, so DR is the same) and returns the one with the smallest true geom error
   after the action: the bound for a greedy one-step planner with a perfect model. It needs
   the goal's link positions, so it exists only for episodes whose goal state is known.
+
+A controller is told only the goal (its image, and its links where known) at `reset`: that is
+all a planner can know, and it keeps this package free of the evaluation's episode records.
 """
 
 from __future__ import annotations
@@ -24,11 +27,10 @@ import numpy as np
 import torch
 
 from ropelab.config import EvalConfig, PlanConfig
-from ropelab.eval.episodes import Episode
-from ropelab.eval.metrics import geom_error
 from ropelab.plan.mpc import MPCPlanner
 from ropelab.plan.samplers import sample_candidates
 from ropelab.sim.world import RopeWorld
+from ropelab.task import ACTION_DIM, geom_error
 from ropelab.utils.device import resolve_device
 from ropelab.utils.errors import UserError
 
@@ -36,13 +38,14 @@ CONTROLLERS = ("random", "noop", "oracle")
 
 
 class Controller:
-    """Chooses actions for one episode at a time: `reset(episode, world)`, then `act`."""
+    """Chooses actions for one episode at a time: `reset(goal_image, goal_links)`, then `act`."""
 
     name: str = "controller"
 
-    def reset(self, episode: Episode, world: RopeWorld) -> None:
-        """Start `episode`; `world` is already at its start state."""
-        self.episode = episode
+    def reset(self, goal_image: np.ndarray, goal_links: np.ndarray | None = None) -> None:
+        """Start an episode toward the goal: its uint8 (H, W, 3) image, its (n_links, 2) links
+        when known (named goals and held-out states; a goal PNG has none)."""
+        self.goal_image, self.goal_links = goal_image, goal_links
 
     def act(self, world: RopeWorld, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The (4,) float32 action to execute, given the current image."""
@@ -56,9 +59,9 @@ class ModelController(Controller):
         self.planner = planner
         self.name = name
 
-    def reset(self, episode: Episode, world: RopeWorld) -> None:
-        super().reset(episode, world)
-        self.planner.set_goal(episode.goal_image)
+    def reset(self, goal_image: np.ndarray, goal_links: np.ndarray | None = None) -> None:
+        super().reset(goal_image, goal_links)
+        self.planner.set_goal(goal_image)
 
     def act(self, world: RopeWorld, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return self.planner.act(image, rng)
@@ -79,7 +82,7 @@ class NoopController(Controller):
     name = "noop"
 
     def act(self, world: RopeWorld, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        return np.zeros(4, dtype=np.float32)
+        return np.zeros(ACTION_DIM, dtype=np.float32)
 
 
 class OracleController(Controller):
@@ -93,6 +96,12 @@ class OracleController(Controller):
         self.candidates = candidates
         self.last_best_error = float("nan")  # true error the chosen action leads to
 
+    def reset(self, goal_image: np.ndarray, goal_links: np.ndarray | None = None) -> None:
+        if goal_links is None:
+            raise UserError("the oracle needs the goal's link positions (a named or held-out "
+                            "goal), not a goal image alone")
+        super().reset(goal_image, goal_links)
+
     def act(self, world: RopeWorld, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         candidates = sample_candidates(image, rng, self.candidates)
         start = world.get_state()
@@ -100,32 +109,18 @@ class OracleController(Controller):
         for i, action in enumerate(candidates):
             world.set_state(start)
             world.step(action)
-            errors[i] = geom_error(world.links(), self.episode.goal_links)
+            errors[i] = geom_error(world.links(), self.goal_links)
         world.set_state(start)  # the rollout executes the choice from the unchanged state
         best = int(np.argmin(errors))
         self.last_best_error = float(errors[best])
         return candidates[best]
 
 
-def has_checkpoint(run: Path) -> bool:
-    """True when `run` holds checkpoints/best.pt or checkpoints/last.pt."""
-    from ropelab.train.checkpoint import checkpoint_path
-
-    return any(checkpoint_path(run, w).is_file() for w in ("best", "last"))
-
-
 def load_run_planner(run: Path, plan: PlanConfig, device: torch.device) -> MPCPlanner:
     """An MPCPlanner over the run's best checkpoint (its last one if it has no best)."""
-    from ropelab.train.checkpoint import checkpoint_path, load_model
+    from ropelab.train.checkpoint import load_model
 
-    run = Path(run)
-    if not run.is_dir():
-        raise UserError(f"run directory not found: {run}")
-    if not has_checkpoint(run):
-        raise UserError(f"{run} has no checkpoint (checkpoints/best.pt or last.pt): "
-                        "train it first with `ropelab train --out RUN`")
-    which = "best" if checkpoint_path(run, "best").is_file() else "last"
-    return MPCPlanner(load_model(run, which=which, device=device), plan, device)
+    return MPCPlanner(load_model(Path(run), which="best", device=device), plan, device)
 
 
 def build_controller(name_or_run: str | Path, plan: PlanConfig, eval_cfg: EvalConfig,

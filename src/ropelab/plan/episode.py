@@ -27,11 +27,11 @@ import numpy as np
 from PIL import Image
 
 from ropelab.config import Config, SimConfig, to_dict
-from ropelab.eval.episodes import NAMED_GOALS
-from ropelab.eval.figures import error_plot, save_gif, save_png, strip
-from ropelab.eval.metrics import geom_error, mask_iou, mask_xor
-from ropelab.plan.controllers import has_checkpoint, load_run_planner
+from ropelab.plan.controllers import load_run_planner
+from ropelab.sim.draw import error_plot, save_gif, save_png, strip
 from ropelab.sim.world import RopeWorld
+from ropelab.task import NAMED_GOALS, geom_error, mask_iou, mask_xor
+from ropelab.train.checkpoint import resolve
 from ropelab.utils.device import resolve_device
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, write_json
@@ -92,12 +92,11 @@ def plan_episode(cfg: Config, run: Path, goal: str, start: str, out: Path) -> Pa
     from ropelab.sim import goal as named_goal
 
     run, out = Path(run), Path(out)
-    if not run.is_dir() or not has_checkpoint(run):
-        raise UserError(f"{run} has no checkpoint (checkpoints/best.pt or last.pt): "
-                        "train it first with `ropelab train --out RUN`")
+    resolve(run)  # before any simulation: a run without a checkpoint is a UserError
     is_named = goal in NAMED_GOALS
     if not is_named and not (goal.lower().endswith(".png") or Path(goal).exists()):
-        raise UserError(f"unknown goal {goal!r}: use 0, 45, 90, 135 or a path to a PNG")
+        raise UserError(f"unknown goal {goal!r}: use {', '.join(NAMED_GOALS)} or a path to a "
+                        "PNG")
     if not is_named and not Path(goal).is_file():
         raise UserError(f"goal image not found: {goal}")
     sim, start_state, dr = parse_start(start, cfg.sim)

@@ -20,9 +20,10 @@ and registers the gymnasium environment `ropelab/Rope-v0`.
 """
 
 from ropelab.sim import render  # noqa: F401  (first: sets MUJOCO_GL before mujoco is imported)
-from ropelab.sim.actions import rope_mask, sample_actions
+from ropelab.sim.actions import sample_actions
 from ropelab.sim.env import RopeEnv
 from ropelab.sim.goals import Goal, goal
 from ropelab.sim.world import RopeWorld
+from ropelab.task import rope_mask
 
 __all__ = ["RopeWorld", "RopeEnv", "goal", "Goal", "rope_mask", "sample_actions"]

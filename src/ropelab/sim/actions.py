@@ -1,12 +1,12 @@
-"""Pick-and-drag actions: the rope mask, pick sampling on it, and executing a drag.
+"""Pick-and-drag actions: pick sampling on the rope mask, and executing a drag.
 
 Action (PAPER.md item 1, CFM): float32 (4,) in [-1, 1], `(u, v, dx, dy)`: pick point in
 normalised image coordinates and a displacement in image axes times `SimConfig.drag_scale_m`
 (conventions: `ropelab.sim` docstring, conversions: `ropelab.sim.camera`).
 
-Rope mask. CFM segments the rope as the pixels whose R, G and B are all above 150
-(`SimConfig.rope_rgb_threshold`). ropelab keeps exactly that rule, with and without domain
-randomization, by keeping the rendered colours on the right side of the threshold:
+Rope mask (`ropelab.task.rope_mask`). CFM segments the rope as the pixels whose R, G and B are
+all above 150 (`SimConfig.rope_rgb_threshold`). ropelab keeps exactly that rule, with and without
+domain randomization, by keeping the rendered colours on the right side of the threshold:
 
 - without DR the scene's lighting (scene.py) renders CFM's table green at 146 and the rope's
   darkest channel at >= ~160 over the central pixels of every cross-section;
@@ -17,8 +17,8 @@ randomization, by keeping the rendered colours on the right side of the threshol
   are grey, so a jittered camera that catches them sees no "rope" there.
 
 So the mask needs no knowledge of the DR draw. tests/sim/test_randomize.py checks it on DR
-images (every in-view link found, every mask pixel on the rope; also held over 150 DR draws
-x 3 states when this was written).
+images (every in-view link found, every mask pixel on the rope); a one-off check over 150 DR
+draws x 3 states found no exception either.
 """
 
 from __future__ import annotations
@@ -28,17 +28,11 @@ import numpy as np
 
 from ropelab.config import SimConfig
 from ropelab.sim import camera
-
-_DEFAULT_THRESHOLD = SimConfig().rope_rgb_threshold
-
-
-def rope_mask(image: np.ndarray, threshold: int = _DEFAULT_THRESHOLD) -> np.ndarray:
-    """bool (H, W): pixels whose three channels all exceed `threshold` (CFM's rule)."""
-    return np.all(np.asarray(image)[..., :3] > threshold, axis=-1)
+from ropelab.task import ROPE_RGB_THRESHOLD, rope_mask
 
 
 def sample_actions(image: np.ndarray, rng: np.random.Generator, n: int,
-                   threshold: int = _DEFAULT_THRESHOLD) -> np.ndarray:
+                   threshold: int = ROPE_RGB_THRESHOLD) -> np.ndarray:
     """(n, 4) float32 actions: picks at uniformly drawn rope pixels, (dx, dy) ~ U[-1, 1]^2.
 
     A pick is the chosen pixel's centre plus uniform jitter within the pixel, so picks cover

@@ -16,6 +16,7 @@ from gymnasium import spaces
 
 from ropelab.config import RandomizationConfig, SimConfig
 from ropelab.sim.world import RopeWorld
+from ropelab.task import ACTION_DIM
 
 ENV_ID = "ropelab/Rope-v0"
 MAX_EPISODE_STEPS = 20  # the paper's evaluation episodes take 20 actions
@@ -35,7 +36,7 @@ class RopeEnv(gymnasium.Env):
         self.world = RopeWorld(sim, randomization)
         size = self.world.sim.image_size
         self.observation_space = spaces.Box(0, 255, (size, size, 3), dtype=np.uint8)
-        self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), dtype=np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict]:

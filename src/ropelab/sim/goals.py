@@ -14,9 +14,9 @@ import json
 import numpy as np
 
 from ropelab.config import SimConfig, to_dict
+from ropelab.task import GOAL_ANGLES_DEG
 from ropelab.utils.errors import UserError
 
-GOAL_ANGLES_DEG = {"0": 0.0, "45": 45.0, "90": 90.0, "135": 135.0}
 _CACHE: dict[tuple[str, str], "Goal"] = {}  # (name, SimConfig as JSON) -> Goal
 
 

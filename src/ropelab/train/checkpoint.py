@@ -5,6 +5,8 @@ A checkpoint holds {"model", "optimizer", "epoch", "step", "batch_in_epoch", "rn
 ModelConfig as a dict, so `load_model` rebuilds the network from the checkpoint alone (nanoGPT's
 `model_args` pattern) and the planner never needs the trainer. Nothing is pickled: RNG states
 are stored as tensors and lists so that the safe loader accepts them.
+
+`resolve(run, which)` is the one place that turns a run directory into a checkpoint file.
 """
 
 from __future__ import annotations
@@ -23,11 +25,34 @@ from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write
 
 CHECKPOINT_DIR = "checkpoints"
+WHICH = ("best", "last")  # best: lowest test loss so far; last: the newest (resume from it)
 
 
 def checkpoint_path(run_dir: Path, which: str) -> Path:
     """RUN/checkpoints/<which>.pt (which: "last" or "best")."""
     return Path(run_dir) / CHECKPOINT_DIR / f"{which}.pt"
+
+
+def resolve(run: Path, which: str = "best", required: bool = True) -> Path | None:
+    """The checkpoint file of run directory `run` that `which` asks for.
+
+    "best" is best.pt, else last.pt: a run stopped inside its first epoch has had no test pass,
+    so its last state is the best there is. "last" is last.pt only. When there is no such file:
+    UserError (one message, whichever verb asked), or None if not `required`.
+    """
+    if which not in WHICH:
+        raise UserError(f"checkpoint {which!r}: use best or last")
+    run = Path(run)
+    names = WHICH[WHICH.index(which):]
+    for name in names:
+        if checkpoint_path(run, name).is_file():
+            return checkpoint_path(run, name)
+    if not required:
+        return None
+    files = " or ".join(f"{CHECKPOINT_DIR}/{name}.pt" for name in names)
+    missing = "" if run.is_dir() else "; no such directory"
+    raise UserError(f"{run} has no checkpoint ({files}{missing}): train it first with "
+                    "`ropelab train --out RUN`")
 
 
 def rng_state() -> dict[str, Any]:
@@ -101,13 +126,12 @@ def load_model(run_dir: Path, which: str = "best",
                device: str | torch.device = "cpu") -> WorldModel:
     """Rebuild the trained WorldModel of a run directory, in eval mode, on `device`.
 
-    `which` is "best" (lowest test loss) or "last". The planner uses only this function.
+    `which` is "best" (lowest test loss; the last checkpoint if the run has no best yet) or
+    "last" (`resolve`). The planner uses only this function.
     """
     from ropelab.models.registry import build_method
 
-    if which not in ("best", "last"):
-        raise UserError(f"checkpoint {which!r}: use best or last")
-    ckpt = load_checkpoint(checkpoint_path(run_dir, which))
+    ckpt = load_checkpoint(resolve(run_dir, which))
     cfg = from_dict(ModelConfig, ckpt["model_config"], "model_config")
     model = build_method(ckpt["method"], cfg)
     model.load_state_dict(ckpt["model"])

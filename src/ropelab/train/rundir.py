@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from ropelab.config import Config, load_config, save_config, to_dict
-from ropelab.train.checkpoint import checkpoint_path
+from ropelab.data.storage import MANIFEST
+from ropelab.train.checkpoint import checkpoint_path, resolve
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json, write_json
 
@@ -30,9 +31,9 @@ PACKAGES = ("ropelab", "torch", "numpy", "mujoco", "gymnasium")
 
 def manifest_hash(data_dir: Path) -> str:
     """SHA-256 of DIR/manifest.json: names the data set a run was trained on."""
-    path = Path(data_dir) / "manifest.json"
+    path = Path(data_dir) / MANIFEST
     if not path.is_file():
-        raise UserError(f"{data_dir} is not a ropelab data set (no manifest.json); "
+        raise UserError(f"{data_dir} is not a ropelab data set (no {MANIFEST}); "
                         "collect one with: ropelab collect --out DIR")
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -58,14 +59,9 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def has_checkpoint(out: Path) -> bool:
-    """True when RUN already holds a last or best checkpoint."""
-    return any(checkpoint_path(out, w).is_file() for w in ("last", "best"))
-
-
 def check_fresh(out: Path) -> None:
     """A new run must not overwrite a trained one."""
-    if has_checkpoint(out):
+    if resolve(out, "best", required=False) is not None:
         raise UserError(f"{out} already holds a trained run; pass --resume to continue it "
                         "or choose another --out")
 
@@ -108,7 +104,7 @@ def write_run_files(cfg: Config, out: Path, data_dir: Path, data_hash: str,
     """Write config.yaml and run.json (on resume, keep the first start time, count resumes)."""
     save_config(cfg, out / "config.yaml")
     old = read_json(out / "run.json") if resumed and (out / "run.json").is_file() else {}
-    manifest = read_json(Path(data_dir) / "manifest.json")
+    manifest = read_json(Path(data_dir) / MANIFEST)
     data_seed = manifest.get("config", {}).get("data", {}).get("seed")
     write_json(out / "run.json", {
         "method": cfg.model.method,

@@ -1,11 +1,12 @@
-"""Metrics: geom error (ordering-symmetric), mask IoU and XOR."""
+"""The task's metrics: geom error (ordering-symmetric), mask IoU and XOR; the public names."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from ropelab.eval import geom_error, mask_iou, mask_xor
+import ropelab.eval
+from ropelab.task import geom_error, mask_iou, mask_xor
 
 ROPE = (255, 222, 173)  # CFM's rope colour, above the mask threshold
 TABLE = (46, 139, 87)  # CFM's table colour, below it
@@ -21,8 +22,9 @@ def _image(mask: np.ndarray) -> np.ndarray:
 def test_geom_error_symmetric_and_additive():
     rng = np.random.default_rng(0)
     links = rng.uniform(-0.2, 0.2, size=(25, 2))
-    assert geom_error(links, links) == 0.0
-    assert geom_error(links[::-1], links) == 0.0  # the reversed ordering is the same rope
+    # identical links give exact zeros; 1e-12 m only guards against a future float path
+    assert geom_error(links, links) == pytest.approx(0.0, abs=1e-12)
+    assert geom_error(links[::-1], links) == pytest.approx(0.0, abs=1e-12)  # same rope reversed
     shifted = links + np.array([0.01, 0.0])
     assert geom_error(shifted, links) == pytest.approx(25 * 0.01)
     other = rng.uniform(-0.2, 0.2, size=(25, 2))
@@ -36,6 +38,11 @@ def test_geom_error_rejects_bad_shapes():
         geom_error(np.zeros((25, 2)), np.zeros((24, 2)))
 
 
+def test_eval_reexports_the_task_metrics():
+    assert ropelab.eval.geom_error is geom_error  # a public name: ropelab.eval.geom_error
+    assert ropelab.eval.mask_iou is mask_iou and ropelab.eval.mask_xor is mask_xor
+
+
 def test_mask_iou_and_xor():
     a = np.zeros((8, 8), dtype=bool)
     b = np.zeros((8, 8), dtype=bool)
@@ -43,7 +50,9 @@ def test_mask_iou_and_xor():
     b[2, 3:7] = True  # 4 pixels, 2 shared
     assert mask_iou(_image(a), _image(b)) == pytest.approx(2 / 6)
     assert mask_xor(_image(a), _image(b)) == 4
-    assert mask_iou(_image(a), _image(a)) == 1.0 and mask_xor(_image(a), _image(a)) == 0
+    # ratios of small pixel counts: exact in float64 up to one rounding
+    assert mask_iou(_image(a), _image(a)) == pytest.approx(1.0, abs=1e-12)
+    assert mask_xor(_image(a), _image(a)) == 0
     empty = _image(np.zeros((8, 8), dtype=bool))
-    assert mask_iou(empty, empty) == 1.0
-    assert mask_iou(_image(a), empty) == 0.0
+    assert mask_iou(empty, empty) == pytest.approx(1.0, abs=1e-12)
+    assert mask_iou(_image(a), empty) == pytest.approx(0.0, abs=1e-12)
