@@ -4,8 +4,10 @@ data:
   length: 3
   test_trajectories: 4
   shard_trajectories: 3
-model:
-  sequence_length: 3
+models:                 # per method: trajectories of 3 actions hold windows of at most 3
+  planet: {sequence_length: 3}
+  ours: {sequence_length: 3}   # read only with encode_once
+  cfm: {sequence_length: 3}
 train:
   epochs: 1
   batch_size: 8

@@ -4,6 +4,8 @@ import pytest
 
 from ropelab.config import (Config, apply_overrides, config_hash, from_dict, load_config,
                             load_profile, save_config, to_dict)
+from ropelab.models.planet import PlanetConfig
+from ropelab.models.registry import default_config
 from ropelab.utils.errors import UserError
 
 
@@ -63,3 +65,40 @@ def test_unknown_profile():
 def test_from_dict_rejects_non_mapping():
     with pytest.raises(UserError):
         from_dict(Config, {"train": 3})
+
+
+def test_the_model_section_is_parsed_with_the_methods_own_config():
+    cfg = apply_overrides(Config(), ["model.method=planet", "model.free_nats=2"])
+    assert isinstance(cfg.model, PlanetConfig) and cfg.model.free_nats == pytest.approx(2.0)
+    # a field of another method is an error that names the method's own fields
+    with pytest.raises(UserError, match=r"unknown field\(s\) \['z_dim'\].*free_nats"):
+        apply_overrides(cfg, ["model.z_dim=16"])
+    with pytest.raises(UserError, match="unknown method 'nosuch'; known: ours, cfm"):
+        apply_overrides(Config(), ["model.method=nosuch"])
+
+
+def test_models_section_gives_settings_per_method(tmp_path):
+    (tmp_path / "p.yaml").write_text("model:\n  z_dim: 16\nmodels:\n  planet: {free_nats: 1}\n")
+    cfg = load_config(tmp_path / "p.yaml")
+    assert cfg.model.method == "ours" and cfg.model.z_dim == 16
+    assert cfg.method_config("ours") is cfg.model
+    assert cfg.method_config("planet").free_nats == pytest.approx(1.0)
+    assert cfg.method_config("autoencoder") == default_config("autoencoder")
+    # --method (model.method) switches to that method's own settings, not ours'
+    assert apply_overrides(cfg, ["model.method=planet"]).model == cfg.method_config("planet")
+    # a models.* override of the run's own method is the run's setting too
+    assert apply_overrides(cfg, ["models.ours.z_dim=4"]).model.z_dim == 4
+    save_config(cfg, tmp_path / "back.yaml")
+    assert to_dict(load_config(tmp_path / "back.yaml")) == to_dict(cfg)
+    for bad in (["models.nosuch.z_dim=1"], ["models.planet=1"], ["models.planet.z_dim=1"]):
+        with pytest.raises(UserError):
+            apply_overrides(cfg, bad)
+    (tmp_path / "q.yaml").write_text("models:\n  planet: {method: ours}\n")
+    with pytest.raises(UserError, match="under 'planet'"):
+        load_config(tmp_path / "q.yaml")
+
+
+def test_smoke_profile_gives_planet_whole_trajectories():
+    cfg = load_profile("smoke")
+    assert cfg.method_config("planet").sequence_length == cfg.data.length == 3
+

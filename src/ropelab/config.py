@@ -4,6 +4,11 @@ Field comments are the documentation: units in the name or the comment, paper-de
 cite their source (CFM = wilson1yan/contrastive-forward-model and its rope_dr.{xml,py}).
 A profile in configs/ is a YAML file with one section per dataclass; `load_profile` reads it,
 `apply_overrides` applies `section.field=value` strings, `to_dict` / `from_dict` round-trip.
+
+Methods own their settings: each method module (ropelab.models) declares a `MethodConfig`
+subclass, and the method registry parses a `model:` section with the class of the method it
+names. `model:` holds the settings of the method a run trains (`model.method`); `models:` holds
+settings per method name for a config that runs several (the study) or switches (`--method`).
 """
 
 from __future__ import annotations
@@ -89,23 +94,18 @@ class DataConfig:
     dr: bool = False  # domain randomization (see RandomizationConfig)
 
 
-@dataclass
-class ModelConfig:
-    """Which method and its architecture; methods read the fields that concern them."""
+DEFAULT_METHOD = "ours"  # the paper's method
 
-    method: str = "ours"  # registry name: ours, cfm, visual_forward, autoencoder, planet
-    encoder: str = ""  # encoder override ("" = the method's own: resnet for ours, cfm for cfm)
-    z_dim: int = 8  # latent size (CFM rope: 8)
-    dynamics: str = "reparam_w_tanh"  # linear | mlp | reparam_w_tanh (CFM's best for rope)
-    hidden: int = 64  # hidden width of MLP dynamics
-    latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
-    # (measured: makes the contrastive start robust; docs/training.md)
-    negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
-    encode_once: bool = False  # encode each distinct frame once (needs sequence batches)
-    sequence_length: int = 10  # window length T for sequence methods (PlaNet)
-    free_nats: float = 3.0  # PlaNet KL free nats
-    kl_scale: float = 1.0  # PlaNet KL weight
-    latent_loss_scale: float = 1.0  # autoencoder: weight of the latent prediction loss
+
+@dataclass
+class MethodConfig:
+    """A method's settings: the registry name, plus the fields of the method's own subclass.
+
+    A method module subclasses this with the fields it reads (e.g. `ContrastiveConfig`); a
+    method without settings of its own uses this class as is.
+    """
+
+    method: str = DEFAULT_METHOD  # registry name: a built-in method or a plugin's
 
 
 @dataclass
@@ -153,11 +153,23 @@ class EvalConfig:
     dr: bool = False  # draw the evaluation episodes under domain randomization
 
 
+def _builtin_methods() -> tuple[str, ...]:
+    from ropelab.models.registry import builtin_method_names
+
+    return tuple(builtin_method_names())
+
+
+def _default_model() -> MethodConfig:
+    from ropelab.models.registry import default_config
+
+    return default_config(DEFAULT_METHOD)
+
+
 @dataclass
 class StudyConfig:
     """What `ropelab reproduce` runs: which methods, controllers and tables."""
 
-    methods: tuple[str, ...] = ("ours", "cfm", "visual_forward", "autoencoder", "planet")
+    methods: tuple[str, ...] = field(default_factory=_builtin_methods)  # default: built-in ones
     controllers: tuple[str, ...] = ("random", "noop", "oracle")  # reference controllers
     dr: bool = True  # Table 2: also collect a DR data set, train on it, evaluate under DR
     figure_goal: str = "90"  # the goal of the Figure-5 grid (paper: vertical)
@@ -170,11 +182,21 @@ class Config:
     sim: SimConfig = field(default_factory=SimConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     data: DataConfig = field(default_factory=DataConfig)
-    model: ModelConfig = field(default_factory=ModelConfig)
+    model: MethodConfig = field(default_factory=_default_model)  # the method a run trains
+    models: dict[str, MethodConfig] = field(default_factory=dict)  # settings per method name
     train: TrainConfig = field(default_factory=TrainConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     study: StudyConfig = field(default_factory=StudyConfig)
+
+    def method_config(self, name: str) -> MethodConfig:
+        """The settings method `name` runs with: `model` if it is the run's method, else its
+        `models` entry, else its defaults (UserError for an unknown name)."""
+        from ropelab.models.registry import default_config
+
+        if name == self.model.method:
+            return self.model
+        return self.models.get(name) or default_config(name)
 
 
 T = TypeVar("T")
@@ -185,8 +207,28 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return json.loads(json.dumps(dataclasses.asdict(cfg)))
 
 
+def _method_section(value: Any, where: str, name: str | None = None) -> MethodConfig:
+    """A `model:` section (or the `models:` entry of method `name`), parsed by the registry
+    with the config class of the method it names."""
+    from ropelab.models.registry import parse_config
+
+    if not isinstance(value, dict):
+        raise UserError(f"config {where}: expected a mapping, got {value!r}")
+    if name is not None:
+        if value.get("method", name) != name:
+            raise UserError(f"config {where}: method {value['method']!r} under {name!r}")
+        value = {**value, "method": name}
+    return parse_config(value, where)
+
+
 def _coerce(tp: Any, value: Any, where: str) -> Any:
     origin = getattr(tp, "__origin__", None)
+    if tp is MethodConfig:
+        return _method_section(value, where)
+    if origin is dict:  # `models:`, method name -> its settings
+        if not isinstance(value, dict):
+            raise UserError(f"config {where}: expected a mapping of method names, got {value!r}")
+        return {str(k): _method_section(v, f"{where}.{k}", str(k)) for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise UserError(f"config {where}: expected a mapping, got {value!r}")
@@ -224,12 +266,25 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
 def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
     """Build `cls` from a dict, type-checking fields; unknown keys are an error."""
     hints = get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(data) - names
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = set(data) - set(names)
     if unknown:
-        raise UserError(f"config {where or cls.__name__}: unknown field(s) {sorted(unknown)}")
+        raise UserError(f"config {where or cls.__name__}: unknown field(s) {sorted(unknown)}; "
+                        f"fields: {', '.join(names)}")
+    if cls is Config:
+        data = _layer_model_section(data)
     kwargs = {k: _coerce(hints[k], v, f"{where}.{k}".lstrip(".")) for k, v in data.items()}
     return cls(**kwargs)
+
+
+def _layer_model_section(data: dict[str, Any]) -> dict[str, Any]:
+    """The `model:` section over the `models:` entry of the method it names: a profile's
+    per-method settings apply to `ropelab train` too, and what `model:` says wins."""
+    model, models = data.get("model") or {}, data.get("models") or {}
+    if not isinstance(model, dict) or not isinstance(models, dict):
+        return data  # _coerce names the bad section
+    base = models.get(model.get("method", DEFAULT_METHOD)) or {}
+    return {**data, "model": {**base, **model}} if isinstance(base, dict) else data
 
 
 def load_config(path: str | Path) -> Config:
@@ -263,16 +318,41 @@ def load_profile(name_or_path: str) -> Config:
 
 
 def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
-    """Apply `section.field=value` strings (e.g. `train.epochs=3`) to a copy of `cfg`."""
+    """Apply `section.field=value` strings to a copy of `cfg`: `train.epochs=3`, the run's
+    method `model.z_dim=16`, a named method's `models.planet.free_nats=1`.
+
+    `model.method=NAME` (the `--method` flag) naming another method than `cfg.model.method`
+    starts the model section afresh, from NAME's `models` entry or its defaults: the settings
+    of one method are not another's. Model fields are checked against the method's own.
+    """
     data = to_dict(cfg)
+    model: dict[str, Any] = {}
+    per_method: list[tuple[str, str, Any]] = []
     for item in overrides:
         if "=" not in item or "." not in item.split("=", 1)[0]:
             raise UserError(f"override {item!r}: expected section.field=value")
-        key, value = item.split("=", 1)
+        key, text = item.split("=", 1)
         section, name = key.split(".", 1)
-        if section not in data or name not in data[section]:
+        value = yaml.safe_load(text) if text else text
+        if section == "model":
+            model[name] = value
+        elif section == "models":
+            method, _, name = name.partition(".")
+            if not name:
+                raise UserError(f"override {item!r}: expected models.METHOD.field=value")
+            per_method.append((method, name, value))
+        elif section not in data or name not in data[section]:
             raise UserError(f"override {item!r}: no config field {key}")
-        data[section][name] = yaml.safe_load(value) if value else value
+        else:
+            data[section][name] = value
+    for method, name, value in per_method:
+        data["models"].setdefault(method, {})[name] = value
+    method = model.get("method", cfg.model.method)
+    if method != cfg.model.method:
+        data["model"] = {}  # from_dict starts it from the `models` entry of `method`
+    else:  # the run's own method: its `models` overrides are its settings too
+        data["model"].update({n: v for m, n, v in per_method if m == method})
+    data["model"].update(model)
     return from_dict(Config, data)
 
 

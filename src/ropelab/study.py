@@ -100,8 +100,7 @@ class Study:
         """Train `method` on the condition's data set."""
         from ropelab.train.loop import train
 
-        cfg = dataclasses.replace(self.data_cfg(condition),
-                                  model=dataclasses.replace(self.cfg.model, method=method))
+        cfg = dataclasses.replace(self.data_cfg(condition), model=self.cfg.method_config(method))
         key = config_hash(cfg.model, cfg.train, data.name)
         path = self.out / "runs" / f"{method}-{condition}-{key}"
         return self.stage(f"train/{method}/{condition}", path,
@@ -124,6 +123,8 @@ class Study:
         """Every stage of the study, then the report."""
         from ropelab.study_report import write_report
 
+        for method in self.cfg.study.methods:  # an unknown name fails before any stage runs
+            self.cfg.method_config(method)
         self.out.mkdir(parents=True, exist_ok=True)
         save_config(self.cfg, self.out / "config.yaml")
         conditions = CONDITIONS if self.cfg.study.dr else CONDITIONS[:1]

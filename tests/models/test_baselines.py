@@ -46,7 +46,8 @@ def _images(frames: TransitionDataset, *indices: int) -> tuple[torch.Tensor, tor
 
 def _build(name: str, seed: int = 0):
     torch.manual_seed(seed)
-    return build_method(name, sequence_length=WINDOW_LENGTH)
+    windows = {"sequence_length": WINDOW_LENGTH} if name == "planet" else {}  # PlaNet's setting
+    return build_method(name, **windows)
 
 
 @pytest.fixture(scope="module", params=BASELINES)
@@ -149,11 +150,9 @@ def test_image_grid_pads_short_rows_and_rejects_bad_input():
 
 def test_planet_shared_goal_posterior_equals_the_full_one():
     """distance's one-goal path (W_e e computed once) matches the posterior on [h, e] per row."""
-    from ropelab.models.planet import BELIEF_DIM
-
     model = _build("planet")
     gen = torch.Generator().manual_seed(0)
-    belief = torch.randn(100, BELIEF_DIM, generator=gen)
+    belief = torch.randn(100, model.cfg.belief_dim, generator=gen)
     embed = torch.randn(1, model.embed_dim, generator=gen)
     shared = model.rssm.posterior_shared(belief, embed)
     full = model.rssm.posterior(belief, embed.expand(100, -1))

@@ -12,8 +12,7 @@ import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
-from ropelab.config import ModelConfig
-from ropelab.models.contrastive import CFMModel, ContrastiveModel, OursModel
+from ropelab.models.contrastive import CFMModel, ContrastiveConfig, ContrastiveModel, OursModel
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import CFMEncoder, ResNetEncoder, count_parameters
 from ropelab.utils.errors import UserError
@@ -39,7 +38,7 @@ def _row_loss(pred: np.ndarray, pos: np.ndarray, negs: list[np.ndarray]) -> floa
 
 def _model(seed: int = 0, **kw) -> ContrastiveModel:
     torch.manual_seed(seed)
-    return CFMModel(ModelConfig(method="cfm", **kw))
+    return CFMModel(ContrastiveConfig(method="cfm", **kw))
 
 
 @pytest.mark.parametrize("negatives", ["current", "next"])
@@ -72,7 +71,7 @@ def test_one_encoder_call_per_batch_and_gradients_reach_everything():
 def test_encode_once_encodes_each_frame_once_and_drops_copies_of_own_frames(negatives):
     B, T = 2, 3
     model = _model(negatives=negatives, encode_once=True)
-    assert model.data_kind == "sequence" and type(model).data_kind == "transition"
+    assert model.data_kind == "sequence" and _model().data_kind == "transition"
     calls: list[int] = []
     model.encoder.register_forward_hook(lambda m, i, o: calls.append(i[0].shape[0]))
     batch = _sequences(B, T)
@@ -111,9 +110,9 @@ def test_bf16_autocast_loss_is_float32_and_close():
 
 
 def test_planning_interface_and_default_encoders():
-    assert isinstance(OursModel(ModelConfig()).encoder, ResNetEncoder)
-    assert isinstance(CFMModel(ModelConfig(method="cfm")).encoder, CFMEncoder)
-    assert isinstance(OursModel(ModelConfig(encoder="cfm")).encoder, CFMEncoder)  # override
+    assert isinstance(OursModel(ContrastiveConfig()).encoder, ResNetEncoder)
+    assert isinstance(CFMModel(ContrastiveConfig(method="cfm")).encoder, CFMEncoder)
+    assert isinstance(OursModel(ContrastiveConfig(encoder="cfm")).encoder, CFMEncoder)
     model, batch = _model(), _transitions(3)
     z = model.encode(batch["obs"])
     assert z.shape == (3, 8)
@@ -127,7 +126,7 @@ def test_planning_interface_and_default_encoders():
                                          ("negatives", "all")])
 def test_bad_config_is_a_user_error(field, value):
     with pytest.raises(UserError, match=value):
-        OursModel(ModelConfig(**{field: value}))
+        OursModel(ContrastiveConfig(**{field: value}))
 
 
 # ---- forward models ---------------------------------------------------------------------
@@ -143,7 +142,7 @@ def test_dynamics_shapes_and_sizes():
     assert sizes == {"linear": 12 * 8,  # bias-free (CFM)
                      "mlp": (12 * 64 + 64) + (64 * 64 + 64) + (64 * 8 + 8),
                      "reparam_w_tanh": (12 * 64 + 64) + (64 * 64 + 64) + (64 * 64 + 64)}
-    with pytest.raises(ValueError, match="reparam_w_tanh"):
+    with pytest.raises(UserError, match="reparam_w_tanh"):  # users type it: model.dynamics
         build_dynamics("gru", 8)
 
 

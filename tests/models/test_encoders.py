@@ -9,6 +9,7 @@ from torch import nn
 from ropelab.models import build_encoder
 from ropelab.models.base import obs_to_float
 from ropelab.models.encoders import PAPER_KERNELS, conv_kernel_sizes, count_parameters
+from ropelab.utils.errors import UserError
 
 # CFM's encoder convs (cfm/models.py): (kernel, c_in, c_out); then linear 256*4*4 -> z.
 CFM_CONVS = ((3, 3, 64), (4, 64, 64), (3, 64, 64), (4, 64, 128), (4, 128, 256), (4, 256, 256))
@@ -57,5 +58,5 @@ def test_encoder_shapes_and_bf16_autocast(name, z_dim):
 
 
 def test_unknown_encoder_is_an_error():
-    with pytest.raises(ValueError, match="resnet"):
+    with pytest.raises(UserError, match="resnet"):  # users type it: model.encoder
         build_encoder("vgg")

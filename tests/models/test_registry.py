@@ -1,7 +1,7 @@
 """Every registered method honours the WorldModel interface the planner and trainer rely on.
 
 Parametrized over `method_names()` (dm_control's suite_test.py style), so a new method is
-covered by adding its `@register` line. Only the WorldModel interface is used here.
+covered by its registry line (or entry point). Only the WorldModel interface is used here.
 """
 
 from __future__ import annotations
@@ -11,7 +11,10 @@ import io
 import pytest
 import torch
 
+from ropelab.config import MethodConfig
 from ropelab.models import WorldModel, build_method, method_names
+from ropelab.models.registry import default_config, method_class
+from ropelab.utils.errors import UserError
 
 B = 3
 
@@ -28,8 +31,18 @@ def _built(name: str, seed: int = 0) -> WorldModel:
 
 def test_registry_has_the_papers_methods():
     assert {"ours", "cfm"} <= set(method_names())
-    with pytest.raises(ValueError, match="ours"):
+    with pytest.raises(UserError, match="known: ours, cfm"):
         build_method("no_such_method")
+
+
+@pytest.mark.parametrize("name", method_names())
+def test_each_method_carries_its_config(name):
+    cls = method_class(name)
+    cfg = default_config(name)
+    assert isinstance(cfg, cls.config_class) and issubclass(cls.config_class, MethodConfig)
+    assert cfg.method == name and build_method(name).cfg == cfg
+    with pytest.raises(UserError, match="no_such_field"):  # names the valid fields too
+        build_method(name, no_such_field=1)
 
 
 @pytest.mark.parametrize("name", method_names())

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import gymnasium
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 
-import ropelab.sim  # noqa: F401  (registers ropelab/Rope-v0)
+import ropelab  # noqa: F401  (registers ropelab/Rope-v0)
 from ropelab.sim import RopeEnv
 
 
@@ -47,3 +51,13 @@ def test_reset_from_stored_state():
         assert np.array_equal(obs, image)
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("code", [
+    "import gymnasium, ropelab; env = gymnasium.make('ropelab/Rope-v0')",  # import registers
+    "import gymnasium; env = gymnasium.make('ropelab:ropelab/Rope-v0')",  # gymnasium imports it
+])
+def test_made_in_a_fresh_interpreter(code):
+    r = subprocess.run([sys.executable, "-c", f"{code}; env.reset(seed=0); env.close()"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr

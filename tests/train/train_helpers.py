@@ -14,16 +14,16 @@ from typing import ClassVar
 import torch
 from torch import Tensor
 
-from ropelab.config import Config, ModelConfig, TrainConfig
-from ropelab.models.contrastive import CFMModel
-from ropelab.models.registry import register
+from ropelab.config import Config, TrainConfig
+from ropelab.models.contrastive import CFMModel, ContrastiveConfig
+from ropelab.models.registry import default_config, register
 
 
 def quick_config(method: str = "cfm", **train: object) -> Config:
     """cfm-sized runs that take a second or two per epoch on one CPU thread."""
     fields = {"epochs": 2, "batch_size": 20, "warmup_steps": 2, "max_steps_per_epoch": 2,
               "precision": "auto", "figure_every": 1, **train}
-    return Config(model=ModelConfig(method=method), train=TrainConfig(**fields))
+    return Config(model=default_config(method), train=TrainConfig(**fields))
 
 
 def state_equal(a: dict[str, Tensor], b: dict[str, Tensor]) -> bool:
@@ -48,7 +48,7 @@ class NanFromStep(CFMModel):
 
     at: ClassVar[int] = 1 << 30
 
-    def __init__(self, cfg: ModelConfig) -> None:
+    def __init__(self, cfg: ContrastiveConfig) -> None:
         super().__init__(cfg)
         self.steps = 0
 

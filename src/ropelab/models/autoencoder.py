@@ -6,8 +6,8 @@ PAPER.md item 9 ("Autoencoder"); CFM's cfm/baselines/train_autoencoder.py is the
         + latent_loss_scale * mse(f(z_t, a_t), z_{t+1}),       z = enc(o)
 
 Design choices and why:
-- Encoder: CFM's six-conv encoder (`build_encoder("cfm", z_dim)`, or `ModelConfig.encoder` when
-  set), z_dim 8: the same encoder as the CFM method, so the comparison isolates the loss.
+- Encoder: CFM's six-conv encoder (`build_encoder("cfm", z_dim)`, or `AutoencoderConfig.encoder`
+  when set), z_dim 8: the same encoder as the CFM method, so the comparison isolates the loss.
 - Decoder: `conv.LatentDecoder`, CFM's Decoder layout, tanh output on [-1, 1] images.
 - Forward model: `build_dynamics(cfg.dynamics, ...)`, the one the contrastive methods use
   (default `reparam_w_tanh`), again so that only the training signal differs. CFM's script
@@ -35,29 +35,44 @@ Design choices and why:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from ropelab.config import ModelConfig
+from ropelab.config import MethodConfig
 from ropelab.models.base import WorldModel, obs_to_float
-from ropelab.models.conv import LatentDecoder, image_grid, obs_to_signed, signed_to_uint8
+from ropelab.models.conv import (
+    FIGURE_COLUMNS,
+    LatentDecoder,
+    image_grid,
+    obs_to_signed,
+    signed_to_uint8,
+)
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import build_encoder
-from ropelab.models.registry import register
-
-ACTION_DIM = 4  # (u, v, dx, dy), docs/architecture.md
-FIGURE_COLUMNS = 8
+from ropelab.task import ACTION_DIM
 
 
-@register("autoencoder")
+@dataclass
+class AutoencoderConfig(MethodConfig):
+    """Settings of the autoencoder baseline (module docstring)."""
+
+    encoder: str = ""  # resnet | cfm; "" = cfm, CFM's own encoder, as the cfm method uses
+    z_dim: int = 8  # latent size (CFM rope: 8)
+    dynamics: str = "reparam_w_tanh"  # linear (CFM's script) | mlp | reparam_w_tanh
+    hidden: int = 64  # hidden width of MLP dynamics
+    latent_loss_scale: float = 1.0  # weight of the latent prediction loss (CFM: 1)
+
+
 class Autoencoder(WorldModel):
     """Reconstruction + latent prediction; plans by squared L2 distance in the latent."""
 
-    data_kind = "transition"
+    config_class = AutoencoderConfig
 
-    def __init__(self, cfg: ModelConfig) -> None:
+    def __init__(self, cfg: AutoencoderConfig) -> None:
         super().__init__(cfg)
         self.encoder = build_encoder(cfg.encoder or "cfm", cfg.z_dim)
         self.decoder = LatentDecoder(cfg.z_dim)

@@ -2,7 +2,8 @@
 
 The trainer calls only `loss` (and picks the data set view from `data_kind`); the planner calls
 only `encode`, `predict`, `distance`. Optional hooks have no-op defaults here, so neither the
-trainer nor the planner ever asks `hasattr`.
+trainer nor the planner ever asks `hasattr`. A method's settings are its `config_class`, a
+`MethodConfig` subclass the registry builds it with (`Cls(cfg)`, cfg in `self.cfg`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from ropelab.config import ModelConfig
+from ropelab.config import MethodConfig
 
 
 def obs_to_float(obs_uint8: Tensor, channels_last: bool = True) -> Tensor:
@@ -35,11 +36,20 @@ class WorldModel(nn.Module):
     action (B, T, 4) float32.
     """
 
-    data_kind: ClassVar[str] = "transition"
+    config_class: ClassVar[type[MethodConfig]] = MethodConfig
 
-    def __init__(self, cfg: ModelConfig) -> None:
+    def __init__(self, cfg: MethodConfig) -> None:
         super().__init__()
         self.cfg = cfg
+
+    @property
+    def data_kind(self) -> str:
+        """The batches `loss` reads: "transition" or "sequence" (T-step windows).
+
+        A property, so that a method whose settings choose its batches (contrastive
+        `encode_once`) says so from its config; a class attribute overrides it just as well.
+        """
+        return "transition"
 
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """Scalar training loss and named float metrics (e.g. accuracy) for logging."""
@@ -59,8 +69,8 @@ class WorldModel(nn.Module):
 
     # ---- optional hooks (no-op defaults) -------------------------------------------------
     def sequence_length(self) -> int:
-        """Window length T for "sequence" data; transition methods ignore it."""
-        return self.cfg.sequence_length
+        """Window length T of "sequence" batches; only asked when `data_kind` is "sequence"."""
+        raise NotImplementedError(f"{type(self).__name__} reads sequences: say how long")
 
     def figure(self, batch: dict[str, Tensor]) -> np.ndarray | None:
         """A uint8 (H, W, 3) image grid of what the model learned, written every epoch.

@@ -2,7 +2,7 @@
 
 An encoder g and a latent forward model f are trained jointly with InfoNCE: the prediction
 z_pred = f(g(o_t), a_t) must be nearer (in squared L2) to its own z_{t+1} = g(o_{t+1}) than to the
-batch's other latents. Negatives (`ModelConfig.negatives`):
+batch's other latents. Negatives (`ContrastiveConfig.negatives`):
 - "current" (CFM's train_cfm.py): the current encodings z_t of the OTHER samples of the batch;
   the sample's own z_t is excluded (it is not a wrong answer for a small action).
 - "next": the other samples' next encodings z_{t+1}.
@@ -10,17 +10,17 @@ Under DDP the candidates are gathered from every rank with gradients
 (`utils.distributed.gather_with_grad`), so batch 128 on each of W ranks still gives 128 W - 1
 negatives per row instead of silently shrinking to the local 127.
 
-`encode_once` (ModelConfig): the model reads "sequence" batches (obs (B, T+1, ...), action
+`encode_once` (ContrastiveConfig): the model reads "sequence" batches (obs (B, T+1, ...), action
 (B, T, 4)) and encodes every distinct frame once: B (T+1) encoder passes make B T transitions,
-instead of 2 B T passes for B T separate transitions. `data_kind` is a ClassVar on WorldModel, so
-this class sets the instance attribute `self.data_kind = "sequence"` when encode_once is on; the
-trainer reads `model.data_kind` and `model.sequence_length()` (ModelConfig.sequence_length) to
-pick its data set view. Here consecutive frames of a trajectory are in one batch, so the candidate
+instead of 2 B T passes for B T separate transitions. The `data_kind` property says "sequence"
+when encode_once is on; the trainer reads `model.data_kind` and `model.sequence_length()`
+(ContrastiveConfig.sequence_length) to pick its data set view. Here consecutive frames of a
+trajectory are in one batch, so the candidate
 set contains copies of a row's own frames: a candidate is dropped for a row when it is that row's
 own current frame or its positive frame (matched by frame identity, not by value), so that the
 positive never competes with itself. Rows therefore have B T - 2 or B T - 1 negatives.
 
-The start (`ModelConfig.latent_norm`, a departure from the paper, on by default): at
+The start (`ContrastiveConfig.latent_norm`, a departure from the paper, on by default): at
 initialisation both encoders map every rope image to almost the same latent (median pairwise
 squared distance ~1e-6: the rope covers a few % of the pixels), so every score exp(-d^2) is ~1
 and the loss sits at ln(K+1); Adam then grows the spread at full speed until it overshoots, and
@@ -38,21 +38,22 @@ and the (tiny) forward model runs with autocast off.
 
 from __future__ import annotations
 
-import torch
-from torch import Tensor
+from dataclasses import dataclass
 
-from ropelab.config import ModelConfig
+import torch
+from torch import Tensor, nn
+
+from ropelab.config import MethodConfig
 from ropelab.models.base import WorldModel, obs_to_float
-from ropelab.models.dynamics import DYNAMICS, build_dynamics
-from ropelab.models.encoders import ENCODERS, build_encoder
+from ropelab.models.dynamics import build_dynamics
+from ropelab.models.encoders import build_encoder
 from ropelab.models.losses import info_nce_with_accuracy
-from ropelab.models.registry import register
+from ropelab.task import ACTION_DIM
 from ropelab.utils import distributed
 from ropelab.utils.errors import UserError
 
-ACTION_DIM = 4  # (u, v, dx, dy): docs/architecture.md
 NEGATIVES = ("current", "next")
-# Optional normalisation of the latent (ModelConfig.latent_norm; not in the paper, see docstring)
+# Optional normalisation of the latent (`latent_norm`; not in the paper, see the docstring)
 LATENT_NORMS = {"none": lambda d: torch.nn.Identity(),
                 "batch": lambda d: torch.nn.BatchNorm1d(d, affine=False),
                 "layer": lambda d: torch.nn.LayerNorm(d, elementwise_affine=False)}
@@ -61,27 +62,49 @@ LATENT_NORMS = {"none": lambda d: torch.nn.Identity(),
 _Encoded = tuple[Tensor, Tensor, Tensor, Tensor, Tensor, int]
 
 
+@dataclass
+class ContrastiveConfig(MethodConfig):
+    """Settings of the contrastive methods (`ours`, `cfm` and variants)."""
+
+    encoder: str = ""  # resnet | cfm; "" = the method's own (resnet for ours, cfm for cfm)
+    z_dim: int = 8  # latent size (CFM rope: 8)
+    dynamics: str = "reparam_w_tanh"  # linear | mlp | reparam_w_tanh (CFM's best for rope)
+    hidden: int = 64  # hidden width of MLP dynamics
+    latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
+    # (measured: makes the contrastive start robust; docs/training.md)
+    negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
+    encode_once: bool = False  # encode each distinct frame once (reads sequence batches)
+    sequence_length: int = 10  # window length T that encode_once reads
+
+
 class ContrastiveModel(WorldModel):
     """Encoder + latent forward model trained by InfoNCE; see the module docstring."""
 
-    default_encoder = "resnet"  # subclasses choose theirs; ModelConfig.encoder overrides it
+    config_class = ContrastiveConfig
+    default_encoder = "resnet"  # subclasses choose theirs; ContrastiveConfig.encoder overrides
 
-    def __init__(self, cfg: ModelConfig) -> None:
+    def __init__(self, cfg: ContrastiveConfig) -> None:
         super().__init__(cfg)
-        encoder = cfg.encoder or self.default_encoder
-        if encoder not in ENCODERS:
-            raise UserError(f"unknown encoder {encoder!r}: use one of {', '.join(ENCODERS)}")
-        if cfg.dynamics not in DYNAMICS:
-            raise UserError(f"unknown dynamics {cfg.dynamics!r}: use one of {', '.join(DYNAMICS)}")
         if cfg.negatives not in NEGATIVES:
             raise UserError(f"unknown negatives {cfg.negatives!r}: use current or next")
-        self.encoder = build_encoder(encoder, cfg.z_dim)
         if cfg.latent_norm not in LATENT_NORMS:
             raise UserError(f"unknown latent_norm {cfg.latent_norm!r}: use none, batch or layer")
+        self.encoder = self.build_encoder()
         self.latent_norm = LATENT_NORMS[cfg.latent_norm](cfg.z_dim)
         self.dynamics = build_dynamics(cfg.dynamics, cfg.z_dim, ACTION_DIM, cfg.hidden)
-        if cfg.encode_once:
-            self.data_kind = "sequence"  # instance attribute shadows the ClassVar (see above)
+
+    def build_encoder(self) -> nn.Module:
+        """g: float (B, 3, 64, 64) images in [0, 1] -> (B, z_dim) float32; a variant with an
+        encoder of its own overrides this (docs/architecture.md has an MLP example)."""
+        return build_encoder(self.cfg.encoder or self.default_encoder, self.cfg.z_dim)
+
+    @property
+    def data_kind(self) -> str:
+        """Sequence batches with encode_once (whole windows, each frame encoded once)."""
+        return "sequence" if self.cfg.encode_once else "transition"
+
+    def sequence_length(self) -> int:
+        return self.cfg.sequence_length
 
     # ---- planner interface ------------------------------------------------------------
     def encode(self, obs_uint8: Tensor) -> Tensor:
@@ -139,14 +162,12 @@ class ContrastiveModel(WorldModel):
                 ids[:, :-1].flatten(), ids[:, 1:].flatten(), B * T1)
 
 
-@register("ours")
 class OursModel(ContrastiveModel):
     """The paper's method: ResNet encoder (encoders.ResNetEncoder) + contrastive loss."""
 
     default_encoder = "resnet"
 
 
-@register("cfm")
 class CFMModel(ContrastiveModel):
     """CFM (Yan et al. 2020): six-conv encoder (encoders.CFMEncoder) + the same loss."""
 

@@ -27,10 +27,11 @@ import torch
 from torch import Tensor, nn
 
 from ropelab.models.base import obs_to_float
+from ropelab.models.encoders import LEAKY_SLOPE
+from ropelab.task import ACTION_DIM
 
-LEAKY_SLOPE = 0.2  # CFM's LeakyReLU slope (cfm/models.py)
-IMAGE_SIZE = 64  # px, the observation size every network here assumes
 GRID_GAP_PX = 2  # white border between figure tiles
+FIGURE_COLUMNS = 8  # samples (or frames) per row of a method's training figure
 
 
 def obs_to_signed(obs_uint8: Tensor) -> Tensor:
@@ -101,7 +102,7 @@ class PixelForwardNet(nn.Module):
     The output is linear (not squashed), as in CFM: the MSE target is in [-1, 1].
     """
 
-    def __init__(self, action_dim: int = 4) -> None:
+    def __init__(self, action_dim: int = ACTION_DIM) -> None:
         super().__init__()
         conv = nn.Conv2d
         self.down = nn.ModuleList(

@@ -18,6 +18,9 @@ import math
 import torch
 from torch import Tensor, nn
 
+from ropelab.task import ACTION_DIM
+from ropelab.utils.errors import UserError
+
 
 def _mlp(n_in: int, hidden: int, n_out: int) -> nn.Sequential:
     """n_in -> hidden -> hidden -> n_out with ReLU between (CFM's widths: hidden 64)."""
@@ -67,7 +70,8 @@ class TanhLinearDynamics(nn.Module):
 DYNAMICS = ("linear", "mlp", "reparam_w_tanh")
 
 
-def build_dynamics(name: str, z_dim: int, action_dim: int = 4, hidden: int = 64) -> nn.Module:
+def build_dynamics(name: str, z_dim: int, action_dim: int = ACTION_DIM,
+                   hidden: int = 64) -> nn.Module:
     """Build forward model `name` (one of DYNAMICS) mapping (z, a) to the next latent."""
     if name == "linear":
         return LinearDynamics(z_dim, action_dim)
@@ -75,4 +79,4 @@ def build_dynamics(name: str, z_dim: int, action_dim: int = 4, hidden: int = 64)
         return MLPDynamics(z_dim, action_dim, hidden)
     if name == "reparam_w_tanh":
         return TanhLinearDynamics(z_dim, action_dim, hidden)
-    raise ValueError(f"unknown dynamics {name!r}; known: {', '.join(DYNAMICS)}")
+    raise UserError(f"unknown dynamics {name!r}; known: {', '.join(DYNAMICS)}")  # model.dynamics

@@ -12,6 +12,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from ropelab.utils.errors import UserError
+
 LEAKY_SLOPE = 0.2  # LeakyReLU negative slope: CFM's encoder (cfm/models.py) uses 0.2
 
 # Channels: stem, then the output of each DownBlock (ours: the paper gives only the stem's 64).
@@ -111,7 +113,7 @@ class ResNetEncoder(nn.Module):
     planner's eval mode. Weights keep PyTorch's default init, as CFM's encoder does. (Tried: He
     init spreads the initial latents of rope images 10^3-10^4 times further apart, but with the
     cfm encoder it neither shortened the loss plateau at chance nor avoided spikes in a 120-step
-    trial; the start is handled by the latent LayerNorm, `ModelConfig.latent_norm`.)
+    trial; the start is handled by the latent LayerNorm, `ContrastiveConfig.latent_norm`.)
     """
 
     def __init__(self, z_dim: int = 8) -> None:
@@ -163,6 +165,6 @@ ENCODERS = {"resnet": ResNetEncoder, "cfm": CFMEncoder}
 
 def build_encoder(name: str, z_dim: int = 8) -> nn.Module:
     """Build encoder `name` ("resnet" or "cfm") with a `z_dim`-dimensional output."""
-    if name not in ENCODERS:
-        raise ValueError(f"unknown encoder {name!r}; known: {', '.join(ENCODERS)}")
+    if name not in ENCODERS:  # a name users type (model.encoder)
+        raise UserError(f"unknown encoder {name!r}; known: {', '.join(ENCODERS)}")
     return ENCODERS[name](z_dim)

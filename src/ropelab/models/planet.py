@@ -18,9 +18,10 @@ Design choices and why:
   script trains a purely stochastic SSM whose posterior sees only the image; the RSSM is the
   method Hafner et al. found necessary, so it is the fairer baseline.
 - Sizes are PlaNet's and CFM's defaults: belief 200, state 30, hidden 200, 1024-d conv
-  embedding, std floor 0.1 (`MIN_STD`). They are constants here, not ModelConfig.z_dim/hidden,
-  because those fields hold CFM's contrastive latent size (8) and MLP width (64). 5.04 M params
-  (conv encoder 0.69 M, RSSM 0.56 M, decoder 3.80 M).
+  embedding, std floor 0.1. They are PlanetConfig's own fields, apart from the contrastive
+  methods' z_dim and hidden (CFM's latent size 8 and MLP width 64, a different model). 5.04 M
+  params (conv encoder 0.69 M, RSSM 0.56 M, decoder 3.80 M); the embedding's 1024 is fixed by
+  the conv stack (`PlanetEncoder`).
 - Frame 0 has a posterior from the zero belief and a (learned, constant) prior p(s_0 | h_0 = 0),
   so every frame, the first included, is reconstructed and KL-regularised; this is also exactly
   the state `encode` computes for planning, so planning uses a state the loss trained.
@@ -50,34 +51,43 @@ Design choices and why:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from ropelab.config import ModelConfig
+from ropelab.config import MethodConfig
 from ropelab.models.base import WorldModel
 from ropelab.models.conv import (
+    FIGURE_COLUMNS,
     PlanetDecoder,
     PlanetEncoder,
     image_grid,
     obs_to_signed,
     signed_to_uint8,
 )
-from ropelab.models.registry import register
-
-ACTION_DIM = 4  # (u, v, dx, dy), docs/architecture.md
-BELIEF_DIM = 200  # deterministic GRU state (PlaNet; CFM train_planet.py --hidden-size)
-STATE_DIM = 30  # stochastic state (PlaNet; CFM --state-size)
-HIDDEN_DIM = 200  # width of the prior / posterior MLPs (PlaNet)
-MIN_STD = 0.1  # std floor of prior and posterior (PlaNet; CFM planet_models.py)
-FIGURE_COLUMNS = 8
+from ropelab.task import ACTION_DIM
 
 
-def _gaussian(params: Tensor) -> tuple[Tensor, Tensor]:
+@dataclass
+class PlanetConfig(MethodConfig):
+    """Settings of the PlaNet baseline (module docstring)."""
+
+    sequence_length: int = 10  # training window length T (paper data: whole 10-action runs)
+    free_nats: float = 3.0  # KL free nats per frame (PlaNet, CFM)
+    kl_scale: float = 1.0  # KL weight
+    belief_dim: int = 200  # deterministic GRU state (PlaNet; CFM train_planet.py --hidden-size)
+    state_dim: int = 30  # stochastic state (PlaNet; CFM --state-size)
+    hidden_dim: int = 200  # width of the prior / posterior MLPs (PlaNet)
+    min_std: float = 0.1  # std floor of prior and posterior (PlaNet; CFM planet_models.py)
+
+
+def _gaussian(params: Tensor, min_std: float) -> tuple[Tensor, Tensor]:
     """(B, 2S) network output -> mean, std (softplus + floor)."""
     mean, raw_std = params.chunk(2, dim=-1)
-    return mean, F.softplus(raw_std) + MIN_STD
+    return mean, F.softplus(raw_std) + min_std
 
 
 def gaussian_kl(mq: Tensor, sq: Tensor, mp: Tensor, sp: Tensor) -> Tensor:
@@ -92,17 +102,19 @@ class RSSM(nn.Module):
     Every method takes and returns float32 and runs with autocast off (module docstring).
     """
 
-    def __init__(self, embed_dim: int) -> None:
+    def __init__(self, embed_dim: int, cfg: PlanetConfig) -> None:
         super().__init__()
-        self.state_action = nn.Linear(STATE_DIM + ACTION_DIM, BELIEF_DIM)
-        self.gru = nn.GRUCell(BELIEF_DIM, BELIEF_DIM)
+        belief, state, hidden = cfg.belief_dim, cfg.state_dim, cfg.hidden_dim
+        self.min_std = cfg.min_std
+        self.state_action = nn.Linear(state + ACTION_DIM, belief)
+        self.gru = nn.GRUCell(belief, belief)
         self.prior_net = nn.Sequential(
-            nn.Linear(BELIEF_DIM, HIDDEN_DIM), nn.ReLU(), nn.Linear(HIDDEN_DIM, 2 * STATE_DIM)
+            nn.Linear(belief, hidden), nn.ReLU(), nn.Linear(hidden, 2 * state)
         )
         self.posterior_net = nn.Sequential(
-            nn.Linear(BELIEF_DIM + embed_dim, HIDDEN_DIM),
+            nn.Linear(belief + embed_dim, hidden),
             nn.ReLU(),
-            nn.Linear(HIDDEN_DIM, 2 * STATE_DIM),
+            nn.Linear(hidden, 2 * state),
         )
 
     def step(self, belief: Tensor, state: Tensor, action: Tensor) -> Tensor:
@@ -114,12 +126,13 @@ class RSSM(nn.Module):
     def prior(self, belief: Tensor) -> tuple[Tensor, Tensor]:
         """Mean and std of p(s | h)."""
         with torch.autocast(belief.device.type, enabled=False):
-            return _gaussian(self.prior_net(belief.float()))
+            return _gaussian(self.prior_net(belief.float()), self.min_std)
 
     def posterior(self, belief: Tensor, embed: Tensor) -> tuple[Tensor, Tensor]:
         """Mean and std of q(s | h, e(o))."""
         with torch.autocast(belief.device.type, enabled=False):
-            return _gaussian(self.posterior_net(torch.cat([belief, embed], -1).float()))
+            return _gaussian(self.posterior_net(torch.cat([belief, embed], -1).float()),
+                             self.min_std)
 
     def posterior_shared(self, belief: Tensor, embed: Tensor) -> tuple[Tensor, Tensor]:
         """`posterior` for K beliefs (K, H) and embeddings (K, E) or ONE (1, E) shared by all.
@@ -131,24 +144,27 @@ class RSSM(nn.Module):
         training keeps `posterior`, so its results stay bit for bit those of the concat form.
         """
         with torch.autocast(belief.device.type, enabled=False):
-            first = self.posterior_net[0]
-            w_h, w_e = first.weight.split([BELIEF_DIM, first.in_features - BELIEF_DIM], dim=1)
+            first, belief_dim = self.posterior_net[0], belief.shape[-1]
+            w_h, w_e = first.weight.split([belief_dim, first.in_features - belief_dim], dim=1)
             x = F.linear(belief.float(), w_h) + F.linear(embed.float(), w_e, first.bias)
-            return _gaussian(self.posterior_net[1:](x))
+            return _gaussian(self.posterior_net[1:](x), self.min_std)
 
 
-@register("planet")
 class PlaNet(WorldModel):
     """PlaNet's RSSM behind the WorldModel interface (see the module docstring)."""
 
+    config_class = PlanetConfig
     data_kind = "sequence"
 
-    def __init__(self, cfg: ModelConfig) -> None:
+    def __init__(self, cfg: PlanetConfig) -> None:
         super().__init__(cfg)
         self.encoder = PlanetEncoder()
         self.embed_dim = PlanetEncoder.embed_dim
-        self.rssm = RSSM(self.embed_dim)
-        self.decoder = PlanetDecoder(BELIEF_DIM + STATE_DIM, self.embed_dim)
+        self.rssm = RSSM(self.embed_dim, cfg)
+        self.decoder = PlanetDecoder(cfg.belief_dim + cfg.state_dim, self.embed_dim)
+
+    def sequence_length(self) -> int:
+        return self.cfg.sequence_length
 
     # ---- filtering over a window ---------------------------------------------------------
     def _embed(self, obs: Tensor) -> Tensor:
@@ -159,8 +175,8 @@ class PlaNet(WorldModel):
     def _filter(self, embed: Tensor, action: Tensor, sample: bool) -> dict[str, Tensor]:
         """Run the posterior over frames 0..T; stacked (B, T+1, .) beliefs, states, dists."""
         b, length = embed.shape[:2]
-        belief = embed.new_zeros(b, BELIEF_DIM, dtype=torch.float32)
-        state = belief.new_zeros(b, STATE_DIM)
+        belief = embed.new_zeros(b, self.cfg.belief_dim, dtype=torch.float32)
+        state = belief.new_zeros(b, self.cfg.state_dim)
         out: dict[str, list[Tensor]] = {k: [] for k in ("h", "s", "mp", "sp", "mq", "sq")}
         for t in range(length):
             if t > 0:
@@ -190,11 +206,11 @@ class PlaNet(WorldModel):
 
     # ---- planning interface --------------------------------------------------------------
     def _split(self, latent: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        return latent.split([BELIEF_DIM, STATE_DIM, self.embed_dim], dim=-1)
+        return latent.split([self.cfg.belief_dim, self.cfg.state_dim, self.embed_dim], dim=-1)
 
     def encode(self, obs_uint8: Tensor) -> Tensor:
         embed = self.encoder(obs_to_signed(obs_uint8)).float()
-        belief = embed.new_zeros(embed.shape[0], BELIEF_DIM)
+        belief = embed.new_zeros(embed.shape[0], self.cfg.belief_dim)
         state, _ = self.rssm.posterior(belief, embed)
         return torch.cat([belief, state, embed], dim=-1)
 

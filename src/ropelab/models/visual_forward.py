@@ -16,6 +16,7 @@ Design choices and why:
   L2 norm of the same difference (cfm/evaluate_planning.py), which orders them identically.
 - Figure: rows o_t, true o_{t+1}, predicted o_{t+1}, so a copy-the-input model (a common failure
   when the rope moves little) is visible at a glance.
+- No settings of its own (the network is CFM's, fixed): its config is `MethodConfig`.
 """
 
 from __future__ import annotations
@@ -25,22 +26,22 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from ropelab.config import ModelConfig
+from ropelab.config import MethodConfig
 from ropelab.models.base import WorldModel
-from ropelab.models.conv import PixelForwardNet, image_grid, obs_to_signed, signed_to_uint8
-from ropelab.models.registry import register
+from ropelab.models.conv import (
+    FIGURE_COLUMNS,
+    PixelForwardNet,
+    image_grid,
+    obs_to_signed,
+    signed_to_uint8,
+)
+from ropelab.task import ACTION_DIM
 
-ACTION_DIM = 4  # (u, v, dx, dy), docs/architecture.md
-FIGURE_COLUMNS = 8
 
-
-@register("visual_forward")
 class VisualForward(WorldModel):
     """Next-image prediction; plans by pixel distance between predicted and goal images."""
 
-    data_kind = "transition"
-
-    def __init__(self, cfg: ModelConfig) -> None:
+    def __init__(self, cfg: MethodConfig) -> None:
         super().__init__(cfg)
         self.net = PixelForwardNet(ACTION_DIM)
 

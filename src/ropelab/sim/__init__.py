@@ -15,8 +15,8 @@ Axis convention (the one place it is documented in code; `camera.py` does the co
 - Links: (25, 2) world x, y in metres, link 0 to link 24.
 - Angles (goals): from image right, counter-clockwise as seen in the image (world +x towards +y).
 
-Importing this package chooses the GL backend (`render.choose_backend`) before MuJoCo loads,
-and registers the gymnasium environment `ropelab/Rope-v0`.
+Importing this package chooses the GL backend (`render.choose_backend`) before MuJoCo loads.
+The gymnasium environment `ropelab/Rope-v0` is registered by `import ropelab` (`sim.env`).
 """
 
 from ropelab.sim import render  # noqa: F401  (first: sets MUJOCO_GL before mujoco is imported)

@@ -1,4 +1,5 @@
-"""`RopeEnv`: the rope world as a gymnasium environment, registered as `ropelab/Rope-v0`.
+"""`RopeEnv`: the rope world as a gymnasium environment, `ropelab/Rope-v0` (registered by
+`import ropelab`, see `ropelab/__init__.py`).
 
 Observation: the 64x64 uint8 RGB image; action: Box(-1, 1, (4,)) float32 pick-and-drag (see
 `ropelab.sim`). Episodes never terminate by themselves (the task is defined by the planner's
@@ -17,9 +18,6 @@ from gymnasium import spaces
 from ropelab.config import RandomizationConfig, SimConfig
 from ropelab.sim.world import RopeWorld
 from ropelab.task import ACTION_DIM
-
-ENV_ID = "ropelab/Rope-v0"
-MAX_EPISODE_STEPS = 20  # the paper's evaluation episodes take 20 actions
 
 
 class RopeEnv(gymnasium.Env):
@@ -78,8 +76,3 @@ class RopeEnv(gymnasium.Env):
     def close(self) -> None:
         """Free the renderers."""
         self.world.close()
-
-
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="ropelab.sim.env:RopeEnv",
-                       max_episode_steps=MAX_EPISODE_STEPS)

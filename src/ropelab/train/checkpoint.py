@@ -2,9 +2,10 @@
 
 A checkpoint holds {"model", "optimizer", "epoch", "step", "batch_in_epoch", "rng", "method",
 "model_config", "best_test_loss", "test_loss", "partial_epoch"}. `model_config` is the
-ModelConfig as a dict, so `load_model` rebuilds the network from the checkpoint alone (nanoGPT's
-`model_args` pattern) and the planner never needs the trainer. Nothing is pickled: RNG states
-are stored as tensors and lists so that the safe loader accepts them.
+method's own config as a dict, so `load_model` rebuilds the network from the checkpoint alone
+(nanoGPT's `model_args` pattern) through the method registry, and the planner never needs the
+trainer. Nothing is pickled: RNG states are stored as tensors and lists so that the safe loader
+accepts them.
 
 `resolve(run, which)` is the one place that turns a run directory into a checkpoint file.
 """
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ropelab.config import ModelConfig, from_dict, to_dict
+from ropelab.config import to_dict
 from ropelab.models.base import WorldModel
 from ropelab.utils.device import resolve_device
 from ropelab.utils.errors import UserError
@@ -102,7 +103,7 @@ def save_checkpoint(path: Path, model: WorldModel, optimizer: torch.optim.Optimi
         "batch_in_epoch": int(batch_in_epoch),
         "rng": rng_state(),
         "method": model.cfg.method,
-        "model_config": to_dict(model.cfg),
+        "model_config": to_dict(model.cfg),  # the method's own config class (registry)
         "best_test_loss": float(best_test_loss),
         "test_loss": float(test_loss),
         "partial_epoch": partial_epoch or {"sums": {}, "n": 0},
@@ -129,11 +130,11 @@ def load_model(run_dir: Path, which: str = "best",
     `which` is "best" (lowest test loss; the last checkpoint if the run has no best yet) or
     "last" (`resolve`). The planner uses only this function.
     """
-    from ropelab.models.registry import build_method
+    from ropelab.models.registry import build_method, parse_config
 
     ckpt = load_checkpoint(resolve(run_dir, which))
-    cfg = from_dict(ModelConfig, ckpt["model_config"], "model_config")
-    model = build_method(ckpt["method"], cfg)
+    cfg = parse_config({**ckpt["model_config"], "method": ckpt["method"]}, "model_config")
+    model = build_method(cfg.method, cfg)
     model.load_state_dict(ckpt["model"])
     dev = device if isinstance(device, torch.device) else resolve_device(device)
     return model.to(dev).eval()

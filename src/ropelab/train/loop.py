@@ -55,11 +55,8 @@ def lr_at(step: int, tcfg: TrainConfig) -> float:
 
 def build_model(cfg: Config, device: torch.device) -> WorldModel:
     """The registered method, initialised from the training seed, on `device`."""
-    from ropelab.models.registry import build_method, method_names
+    from ropelab.models.registry import build_method
 
-    names = method_names()
-    if cfg.model.method not in names:
-        raise UserError(f"unknown method {cfg.model.method!r}; use one of {', '.join(names)}")
     torch.manual_seed(child_seed(cfg.train.seed, INIT_KEY))
     model = build_method(cfg.model.method, cfg.model).to(device)
     if cfg.train.channels_last:
