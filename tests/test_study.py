@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from ropelab.study import reproduce
-from ropelab.study_report import markdown_to_html
+from ropelab.study_report import TABLES, markdown_to_html, paper_numbers, table_rows
 
 # The smallest real study: one method, one controller, no DR.
 TINY = ["study.methods=[cfm]", "study.controllers=[noop]", "study.dr=false",
@@ -56,3 +56,17 @@ def test_markdown_to_html_tables_and_missing_images(tmp_path):
     page = markdown_to_html("# T\n\n| a | b |\n|---|---|\n| 1 | **2** |\n\n![x](nope.png)\n",
                             tmp_path)
     assert "<h1>T</h1>" in page and "<td><b>2</b></td>" in page and "nope.png" in page
+
+
+def test_table_rows_come_from_the_methods_run():
+    """The paper's rows in its order, then methods the paper lacks (every table), then the
+    controllers (Tables 1-2): a method that ran is never left out."""
+    kinds = {"oracle": "controller", "mine": "model", "ours": "model", "noop": "controller",
+             "cfm": "model", "planet": "model", "other": "model"}
+    in_paper = {m for _, f, _, _ in TABLES.values() for m in paper_numbers(f)}
+    table1 = list(paper_numbers(TABLES["table1"][1]))
+    assert table_rows(kinds, table1, in_paper, ["other", "mine"], True) == [
+        "planet", "cfm", "ours", "other", "mine", "noop", "oracle"]
+    table3 = list(paper_numbers(TABLES["table3"][1]))
+    assert table_rows(kinds, table3, in_paper, ["mine"], False) == ["cfm", "ours", "mine",
+                                                                    "other"]

@@ -22,7 +22,7 @@ from typing import Any, TypeVar, get_type_hints
 
 import yaml
 
-from ropelab.task import PAPER_GOALS, ROPE_RGB_THRESHOLD
+from ropelab.task import FIGURE5_GOAL, PAPER_GOALS, ROPE_RGB_THRESHOLD
 from ropelab.utils.errors import UserError
 
 
@@ -172,7 +172,7 @@ class StudyConfig:
     methods: tuple[str, ...] = field(default_factory=_builtin_methods)  # default: built-in ones
     controllers: tuple[str, ...] = ("random", "noop", "oracle")  # reference controllers
     dr: bool = True  # Table 2: also collect a DR data set, train on it, evaluate under DR
-    figure_goal: str = "90"  # the goal of the Figure-5 grid (paper: vertical)
+    figure_goal: str = FIGURE5_GOAL  # the goal of the report's Figure-5 grid
 
 
 @dataclass

@@ -19,52 +19,75 @@ import yaml
 
 from ropelab.config import PROFILE_DIR
 from ropelab.data.storage import MANIFEST
+from ropelab.eval.tables import goal_label
+from ropelab.plan.controllers import CONTROLLERS
 from ropelab.task import PAPER_GOALS
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, read_json
 
-# Row order of the paper's tables (baselines first, ours last), then the reference controllers.
-PAPER_ROWS = ("visual_forward", "autoencoder", "planet", "cfm", "ours")
-CONTROLLER_ROWS = ("random", "noop", "oracle")
-TABLES = {  # table -> (condition, rows it shows, paper file, title)
-    "table1": ("nodr", PAPER_ROWS + CONTROLLER_ROWS, "table1.yaml", "Table 1 — rope (no DR)"),
-    "table2": ("dr", PAPER_ROWS + CONTROLLER_ROWS, "table2.yaml",
+TABLES = {  # table -> (condition, paper file, title, with controllers, curves and Figure 5)
+    "table1": ("nodr", "table1.yaml", "Table 1 — rope (no DR)", True),
+    "table2": ("dr", "table2.yaml",
                "Table 2 — rope with domain randomization (trained on DR data, evaluated on DR "
-               "episodes)"),
-    "table3": ("nodr", ("cfm", "ours"), "table3.yaml",
-               "Table 3 — encoder ablation (six-conv CFM encoder vs ResNet, all else equal)"),
+               "episodes)", True),
+    "table3": ("nodr", "table3.yaml",
+               "Table 3 — encoder ablation (six-conv CFM encoder vs ResNet, all else equal)",
+               False),
 }
 
 
 def paper_numbers(table_file: str) -> dict[str, dict[str, float]]:
-    """The paper's values of one table: method -> goal -> geom."""
+    """The paper's values of one table: method -> goal -> geom, in the paper's row order."""
     spec = yaml.safe_load((PROFILE_DIR / table_file).read_text())
     return {m: dict(zip(spec["columns"], vals)) for m, vals in spec["rows"].items()}
 
 
-def _results_dirs(study: Path, condition: str) -> dict[str, Path]:
-    """label -> results dir of one condition, in paper/controller row order."""
-    found: dict[str, Path] = {}
+def table_rows(kinds: dict[str, str], paper_rows: list[str], in_paper: set[str],
+               study_methods: list[str], with_controllers: bool) -> list[str]:
+    """The rows of one table, from the evaluations a study holds (label -> results "kind").
+
+    The table's paper rows that were run, in the paper's order (baselines first, ours last);
+    then every method run that no paper table has, in the study's order, so that a new
+    method shows up in every table (beside "—" for the paper's number); then, in Tables 1-2,
+    the reference controllers.
+    """
+    methods = [label for label, kind in kinds.items() if kind == "model"]
+    order = {m: i for i, m in enumerate(study_methods)}
+    new = sorted((m for m in methods if m not in in_paper),
+                 key=lambda m: (order.get(m, len(order)), m))
+    rows = [m for m in paper_rows if m in methods] + new
+    if with_controllers:
+        rows += [c for c in CONTROLLERS if kinds.get(c) == "controller"]
+    return rows
+
+
+def _results_dirs(study: Path, condition: str) -> tuple[dict[str, Path], dict[str, str]]:
+    """label -> results dir, and label -> kind ("model" or "controller"), of one condition."""
+    dirs: dict[str, Path] = {}
+    kinds: dict[str, str] = {}
     base = study / "results" / condition
-    for d in sorted(base.glob("*/results.json")) if base.is_dir() else []:
-        found[read_json(d)["label"]] = d.parent
-    order = [r for r in PAPER_ROWS + CONTROLLER_ROWS if r in found]
-    return {label: found[label] for label in order + sorted(set(found) - set(order))}
+    for path in sorted(base.glob("*/results.json")) if base.is_dir() else []:
+        results = read_json(path)
+        dirs[results["label"]], kinds[results["label"]] = path.parent, results["kind"]
+    return dirs, kinds
 
 
-def _table_section(study: Path, table: str, figures: Path) -> list[str]:
+def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) -> list[str]:
     from ropelab.eval.report import compare
     from ropelab.eval.tables import markdown_table, paired_table
 
-    condition, rows, paper_file, title = TABLES[table]
-    dirs = {k: v for k, v in _results_dirs(study, condition).items() if k in rows}
-    if not dirs:
-        return []
-    cmp = compare(dirs)
+    condition, paper_file, title, full = TABLES[table]
+    found, kinds = _results_dirs(study, condition)
     paper = paper_numbers(paper_file)
+    in_paper = {m for _, f, _, _ in TABLES.values() for m in paper_numbers(f)}
+    rows = table_rows(kinds, list(paper), in_paper, list(cfg["study"]["methods"]), full)
+    if not rows:
+        return []
+    cmp = compare({label: found[label] for label in rows})
+    methods = [r for r in rows if kinds[r] == "model"]
+    paper = {m: paper.get(m, {}) for m in methods}  # a method the paper lacks: "—"
     parts = [f"## {title}\n", markdown_table(cmp.summaries(), paper=paper)]
-    pairs = [(m, ref) for ref in ("noop", "oracle") if ref in cmp.results
-             for m in PAPER_ROWS if m in cmp.results]
+    pairs = [(m, ref) for ref in ("noop", "oracle") if ref in cmp.results for m in methods]
     if "ours" in cmp.results and "cfm" in cmp.results:
         pairs.append(("ours", "cfm"))
     diffs = {f"{a} − {b}": paired_differences(cmp, a, b) for a, b in pairs}
@@ -73,17 +96,19 @@ def _table_section(study: Path, table: str, figures: Path) -> list[str]:
                   "reference; negative = the row ends closer to the goal), mean ± 95% CI; "
                   "**bold**: the interval excludes 0; *all*: every episode of every goal pooled."
                   + (" `− noop`: does the model beat doing nothing? `− oracle`: how far is it "
-                     "from the greedy one-step bound?" if table != "table3" else "") + "\n",
+                     "from the greedy one-step bound?" if full else "") + "\n",
                   paired_table(diffs, goals=PAPER_GOALS + ("all",))]
-    if table != "table3":
+    if full:
         from ropelab.eval.report import write_comparison
 
+        goal = cfg["study"]["figure_goal"]
         out = figures / table
-        write_comparison(cmp, out, paper=paper, title=title)
+        write_comparison(cmp, out, paper=paper, title=title, figure_goal=goal)
         parts.append(f"\n![geom error vs action]({out.relative_to(study)}/curves.png)\n")
         if (out / "figure5.png").is_file():
-            parts.append(f"\n*Figure 5 ({condition}): every method toward the 90° goal, a frame "
-                         f"every 4 actions (rows: methods; last column: the goal).*\n\n"
+            parts.append(f"\n*Figure 5 ({condition}): every method toward the "
+                         f"{goal_label(goal)} goal, a frame every 4 actions (rows: methods; last "
+                         f"column: the goal).*\n\n"
                          f"![Figure 5]({out.relative_to(study)}/figure5.png)\n")
     return parts
 
@@ -161,7 +186,7 @@ def write_report(study: Path) -> Path:
              f"{cfg['eval']['episodes']} episodes per goal (seed {cfg['eval']['seed']}), oracle "
              f"K = {cfg['eval']['oracle_candidates']}.\n"]
     for table in TABLES:
-        parts += _table_section(study, table, figures)
+        parts += _table_section(study, table, figures, cfg)
     parts += _curves_section(study, figures)
     parts += _data_section(study, figures)
     parts += _stages_section(study)

@@ -48,12 +48,18 @@ def test_paired_difference_uses_shared_episodes_only():
 
 def test_table_layout_and_paper_numbers():
     s = summarize([1.0, 1.2, 1.4])
-    rows = {"cfm": {g: s for g in ("0", "45", "90", "135", "random")}, "ours": {"90": s}}
-    md = markdown_table(rows, paper={"cfm": {"90": 1.89, "0": 0.58}})
+    rows = {"cfm": {g: s for g in ("0", "45", "90", "135", "random")}, "ours": {"90": s},
+            "mine": {"90": s}, "noop": {"90": s}}
+    md = markdown_table(rows, paper={"cfm": {"90": 1.89, "0": 0.58}, "ours": {"90": 1.07},
+                                     "mine": {}})
     lines = md.splitlines()
     assert lines[0] == "| method | 90° | 0° | 135° | 45° | random |"
-    assert lines[2].startswith("| cfm | 1.20 ± 0.50 (1.89) | 1.20 ± 0.50 (0.58) | 1.20 ± 0.50 |")
-    assert lines[3] == "| ours | 1.20 ± 0.50 | – | – | – | – |"
+    # a goal the paper has no number for shows "—" in the parentheses
+    assert lines[2].startswith("| cfm | 1.20 ± 0.50 (1.89) | 1.20 ± 0.50 (0.58) | 1.20 ± 0.50 "
+                               "(—) |")
+    assert lines[3] == "| ours | 1.20 ± 0.50 (1.07) | – (—) | – (—) | – (—) | – (—) |"
+    assert lines[4] == "| mine | 1.20 ± 0.50 (—) | – (—) | – (—) | – (—) | – (—) |"  # not in paper
+    assert lines[5] == "| noop | 1.20 ± 0.50 | – | – | – | – |"  # a controller: no paper column
     diff = paired_table({"a − b": {"90": summarize([1.0, 1.1, 1.2])}}, goals=("90",))
     assert "**1.10 ± 0.25**" in diff
 

@@ -19,12 +19,10 @@ import numpy as np
 from ropelab.eval.evaluate import error_curves, load_results, load_summary
 from ropelab.eval.figures import curves_by_method, figure5_grid
 from ropelab.eval.stats import Summary, paired_difference
-from ropelab.eval.tables import markdown_table, paired_table
-from ropelab.task import PAPER_GOALS
+from ropelab.eval.tables import goal_label, markdown_table, paired_table
+from ropelab.task import FIGURE5_GOAL, PAPER_GOALS
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write
-
-FIGURE5_GOAL = "90"  # paper Figure 5: toward the vertical goal
 
 
 @dataclass
@@ -84,11 +82,12 @@ def _frames(cmp: Comparison, label: str, goal: str) -> np.ndarray | None:
 def write_comparison(cmp: Comparison, out: Path,
                      paper: Mapping[str, Mapping[str, float]] | None = None,
                      reference: str | None = None, title: str = "Evaluation",
-                     goals: Sequence[str] = PAPER_GOALS) -> Path:
+                     goals: Sequence[str] = PAPER_GOALS,
+                     figure_goal: str = FIGURE5_GOAL) -> Path:
     """Write out/comparison.md, out/curves.png and out/figure5.png; returns the .md path.
 
     reference: the row the paired differences are taken against (default: the last row, e.g.
-    "ours" when rows follow the paper's order).
+    "ours" when rows follow the paper's order). figure_goal: the goal of the Figure-5 grid.
     """
     out = Path(out)
     labels = list(cmp.results)
@@ -108,7 +107,7 @@ def write_comparison(cmp: Comparison, out: Path,
     curves = {label: error_curves(r["episodes"]) for label, r in cmp.results.items()}
     curves_by_method(curves, goals, out / "curves.png")
     parts.append("\n![geom error vs action](curves.png)\n")
-    rows = {label: f for label in labels if (f := _frames(cmp, label, FIGURE5_GOAL)) is not None}
+    rows = {label: f for label in labels if (f := _frames(cmp, label, figure_goal)) is not None}
     if rows:
         from ropelab.eval.episodes import load_episodes
 
@@ -116,9 +115,10 @@ def write_comparison(cmp: Comparison, out: Path,
         goal_image = None
         if (any_dir / "episodes.json").is_file():
             eset = load_episodes(any_dir / "episodes.json")
-            goal_image = eset.by_goal()[FIGURE5_GOAL][0].goal_image
+            goal_image = eset.by_goal()[figure_goal][0].goal_image
         figure5_grid(rows, out / "figure5.png", goal_image=goal_image)
-        parts.append("\n![Figure 5: toward the 90° goal, every 4 actions](figure5.png)\n")
+        parts.append(f"\n![Figure 5: toward the {goal_label(figure_goal)} goal, every 4 "
+                     "actions](figure5.png)\n")
     path = out / "comparison.md"
     with atomic_write(path, "w") as f:
         f.write("\n".join(parts))

@@ -1,8 +1,9 @@
 """Markdown tables in the paper's layout: rows = methods, columns 90°, 0°, 135°, 45°, random.
 
 Cells are "mean ± half-width of the 95% CI" of the final geom error; when the paper's numbers
-are passed in, each cell also shows the paper's value in parentheses, so a reader compares
-orderings between methods (our simulator is not the paper's; absolute values differ).
+are passed in, each cell also shows the paper's value in parentheses ("—" for a method the
+paper does not have), so a reader compares orderings between methods (our simulator is not the
+paper's; absolute values differ).
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from collections.abc import Mapping, Sequence
 
 from ropelab.eval.stats import Summary
 from ropelab.task import PAPER_GOALS
+
+PAPER_MISSING = "—"  # the paper's number of a method the paper does not report
 
 
 def goal_label(goal: str) -> str:
@@ -34,8 +37,9 @@ def markdown_table(rows: Mapping[str, Mapping[str, Summary]],
                    show_n: bool = True) -> str:
     """A Markdown table: one row per entry of `rows` (label -> goal -> Summary), in order.
 
-    `paper` maps the same labels to the paper's value per goal; labels it lacks get no
-    parenthesis. `show_n` appends the episode count per goal (taken from the first row).
+    `paper` maps labels to the paper's value per goal; a value it lacks (a method the paper
+    does not have) shows "(—)", and a label it lacks (a reference controller) no parenthesis.
+    `show_n` appends the episode count per goal (taken from the first row).
     """
     header = "| method | " + " | ".join(goal_label(g) for g in goals) + " |"
     lines = [header, "|---|" + "---|" * len(goals)]
@@ -43,9 +47,9 @@ def markdown_table(rows: Mapping[str, Mapping[str, Summary]],
         cells = []
         for g in goals:
             cell = format_cell(per_goal.get(g), digits)
-            ref = (paper or {}).get(label, {}).get(g)
-            if ref is not None:
-                cell += f" ({ref:.{digits}f})"
+            if paper is not None and label in paper:
+                ref = paper[label].get(g)
+                cell += f" ({ref:.{digits}f})" if ref is not None else f" ({PAPER_MISSING})"
             cells.append(cell)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
