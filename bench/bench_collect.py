@@ -1,6 +1,6 @@
 """Collection throughput beside the two bounds that limit it, measured in the same run.
 
-Issue 2, Performance: collection transitions/s on 1 worker and on all cores, next to
+Collection transitions/s on 1 worker and on all cores, next to
 (a) the raw `mj_step` rate while a link is dragged, divided by the mean physics steps one
 transition costs (drag + settle, plus the reset's steps spread over the trajectory's T
 actions), and (b) the raw 64x64 render rate (T+1 renders per T transitions). Target: one
@@ -144,8 +144,8 @@ def main() -> None:
         "checksumming included). Bounds measured in the same run on one process, in CPU "
         "seconds (the 1-worker collection too), so that other load on the machine does not "
         "distort the ratio; the scaling row is wall time. Load average at the start: "
-        f"{load:.1f} on {len(os.sched_getaffinity(0))} cores. Issue 2's prototype: ~130 "
-        "transitions/s on one process, ~215 on two.\n\n" + table + "\n\n"
+        f"{load:.1f} on {len(os.sched_getaffinity(0))} cores. For scale, a first "
+        "prototype collector: ~130 transitions/s on one process, ~215 on two.\n\n" + table + "\n\n"
         f"Target: 1 worker >= 60% of the tighter bound: "
         f"{'met' if one_cpu >= 0.6 * tighter else 'NOT met'}. Scaling is meaningful only on "
         "otherwise idle cores (compare the load average with the core count)."

@@ -1,9 +1,10 @@
 """Random-access read speed of the data set views, one core, warm page cache.
 
-Issue 2: random access must feed training at >= 5,000 transitions/s on one core from a warm
-page cache. Measures a shuffled DataLoader (batch 128, the paper's batch size) over
-TransitionDataset and SequenceDataset with the batched `__getitems__` path, against the
-per-item path (`__getitem__` + default collate) as the baseline, in the same run.
+Target: random access must feed training at >= 5,000 transitions/s on one core from a warm
+page cache, so that reading the data never limits a training step. Measures a shuffled
+DataLoader (batch 128, the paper's batch size) over TransitionDataset and SequenceDataset with
+the batched `__getitems__` path, against the per-item path (`__getitem__` + default collate)
+as the baseline, in the same run.
 
     python bench/bench_read.py [--data DIR]   (default: collect a small data set first)
 """
@@ -28,7 +29,7 @@ from ropelab.data.datasets import SequenceDataset, TransitionDataset, collate_ba
 from ropelab.data.storage import open_dataset  # noqa: E402
 
 BATCH = 128  # paper's batch size
-TARGET = 5000  # transitions/s, issue 2
+TARGET = 5000  # transitions/s on one core (module docstring)
 
 
 class PerItem(torch.utils.data.Dataset):

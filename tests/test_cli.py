@@ -2,10 +2,12 @@
 
 import subprocess
 import sys
+from typing import get_type_hints
 
 import pytest
 
-from ropelab.cli import DISPATCH, build_parser, config_from_args
+from ropelab.cli import CONFIG_FLAGS, DISPATCH, build_parser, config_from_args
+from ropelab.config import Config, field_docs
 
 VERBS = ["collect", "verify", "show", "doctor", "train", "eval", "plan", "reproduce", "report"]
 
@@ -53,3 +55,15 @@ def test_bad_config_file_is_user_error(tmp_path):
     r = run("train", "--data", "d", "--out", str(tmp_path / "o"), "--config",
             str(tmp_path / "missing.yaml"))
     assert r.returncode == 2 and "config file not found" in r.stderr
+
+
+def test_config_flags_take_their_help_from_the_config_fields(capsys):
+    sections = get_type_hints(Config)
+    for verb, flags in CONFIG_FLAGS.items():
+        for flag, key, _ in flags:
+            section, name = key.split(".")
+            assert field_docs(sections[section]).get(name), f"{key} has no comment to show"
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["train", "--help"])
+    out = " ".join(capsys.readouterr().out.split())  # argparse wraps lines
+    assert "--epochs EPOCHS train.epochs: passes over the training split (paper: 30)" in out

@@ -2,8 +2,8 @@
 
 import pytest
 
-from ropelab.config import (Config, apply_overrides, config_hash, from_dict, load_config,
-                            load_profile, save_config, to_dict)
+from ropelab.config import (Config, TrainConfig, apply_overrides, config_hash, field_docs,
+                            from_dict, load_config, load_profile, save_config, to_dict)
 from ropelab.models.planet import PlanetConfig
 from ropelab.models.registry import default_config
 from ropelab.utils.errors import UserError
@@ -102,3 +102,8 @@ def test_smoke_profile_gives_planet_whole_trajectories():
     cfg = load_profile("smoke")
     assert cfg.method_config("planet").sequence_length == cfg.data.length == 3
 
+
+def test_field_docs_are_the_field_comments():
+    assert field_docs(TrainConfig)["epochs"] == "passes over the training split (paper: 30)"
+    planet = field_docs(PlanetConfig)  # its own fields and MethodConfig's
+    assert planet["method"].startswith("registry name") and "KL" in planet["free_nats"]

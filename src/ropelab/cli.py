@@ -10,6 +10,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any, get_type_hints
 
 from ropelab.utils.errors import UserError
 
@@ -27,7 +28,8 @@ def _common_config(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="YAML/JSON config or profile name (configs/)")
     p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
                    dest="overrides",
-                   help="override any config field, e.g. --set sim.settle_steps=10")
+                   help="override any config field, e.g. --set sim.settle_steps=10; a method's "
+                   "own: --set model.z_dim=16, or by name: --set models.planet.free_nats=1")
 
 
 def _positive(kind: type = int) -> Callable[[str], int | float]:
@@ -53,6 +55,64 @@ def _non_negative(text: str) -> int:
     return value
 
 
+SWITCH: dict[str, Any] = {"action": "store_true", "default": None}  # a bool field set to true
+# verb -> its flags that set one config field: (flag, section.field, argparse keywords). The
+# help of each is the field's comment in config.py, so flag and config document it once.
+CONFIG_FLAGS: dict[str, list[tuple[str, str, dict[str, Any]]]] = {
+    "collect": [
+        ("--trajectories", "data.trajectories", {"type": _positive()}),
+        ("--length", "data.length", {"type": _positive()}),
+        ("--test-trajectories", "data.test_trajectories", {"type": _non_negative}),
+        ("--shard-trajectories", "data.shard_trajectories", {"type": _positive()}),
+        ("--workers", "data.workers", {"type": _non_negative}),
+        ("--seed", "data.seed", {"type": int}),
+        ("--dr", "data.dr", SWITCH),
+    ],
+    "train": [
+        ("--method", "model.method", {}),
+        ("--epochs", "train.epochs", {"type": _positive()}),
+        ("--batch-size", "train.batch_size", {"type": _positive()}),
+        ("--lr", "train.lr", {"type": _positive(float)}),
+        ("--seed", "train.seed", {"type": int}),
+        ("--device", "train.device", {"choices": ["auto", "cpu", "cuda"]}),
+        ("--precision", "train.precision", {"choices": ["auto", "fp32", "bf16"]}),
+        ("--compile", "train.compile", SWITCH),
+        ("--max-steps-per-epoch", "train.max_steps_per_epoch", {"type": _non_negative}),
+    ],
+    "eval": [
+        ("--goals", "eval.goals", {}),
+        ("--episodes", "eval.episodes", {"type": _positive()}),
+        ("--seed", "eval.seed", {"type": int}),
+        ("--workers", "eval.workers", {"type": _non_negative}),
+        ("--candidates", "plan.candidates", {"type": _positive()}),
+        ("--oracle-candidates", "eval.oracle_candidates", {"type": _positive()}),
+        ("--actions", "plan.actions", {"type": _positive()}),
+        ("--dr", "eval.dr", SWITCH),
+    ],
+    "plan": [
+        ("--actions", "plan.actions", {"type": _positive()}),
+        ("--candidates", "plan.candidates", {"type": _positive()}),
+        ("--horizon", "plan.horizon", {"type": _positive()}),
+        ("--optimizer", "plan.optimizer", {"choices": ["random", "cem"]}),
+    ],
+}
+
+
+def _dest(flag: str) -> str:
+    return flag.lstrip("-").replace("-", "_")
+
+
+def _config_flags(p: argparse.ArgumentParser, verb: str) -> None:
+    """The verb's CONFIG_FLAGS, each with its config field's comment as help."""
+    from ropelab.config import Config, field_docs
+
+    sections = get_type_hints(Config)
+    for flag, key, kwargs in CONFIG_FLAGS[verb]:
+        section, name = key.split(".")
+        doc = field_docs(sections[section]).get(name, "").replace("%", "%%")  # % formats help
+        p.add_argument(flag, dest=_dest(flag), help=f"{key}: {doc}", **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (one sub-parser per verb, each with --help)."""
     parser = _Parser(
@@ -71,14 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "in parallel worker processes, as .npy shards. Same seed, same bytes, "
                        "whatever the worker count.")
     p.add_argument("--out", required=True, type=Path, help="data set directory to create")
-    p.add_argument("--trajectories", type=_positive(), help="training trajectories (paper 20000)")
-    p.add_argument("--length", type=_positive(), help="actions per trajectory (paper 10)")
-    p.add_argument("--test-trajectories", type=_non_negative,
-                   help="held-out trajectories (0 = 10%% of --trajectories)")
-    p.add_argument("--shard-trajectories", type=_positive(), help="trajectories per shard")
-    p.add_argument("--workers", type=_non_negative, help="worker processes (0 = all cores)")
-    p.add_argument("--seed", type=int, help="base seed")
-    p.add_argument("--dr", action="store_true", default=None, help="domain randomization")
+    _config_flags(p, "collect")
     p.add_argument("--resume", action="store_true", help="continue an interrupted collection")
     _common_config(p)
 
@@ -100,21 +153,15 @@ def build_parser() -> argparse.ArgumentParser:
                    "whether a 64x64 test render works (and how fast).")
 
     p = sub.add_parser("train", help="train a method on a data set",
-                       description="Train a registered method (ours, cfm, visual_forward, "
-                       "autoencoder, planet) with the one trainer. Writes a run directory: "
-                       "config.yaml, checkpoints (state dicts), metrics.csv, TensorBoard events, "
-                       "figures. Runs unchanged under torchrun (DDP).")
-    p.add_argument("--method", help="method name (default: the config's, 'ours')")
+                       description="Train a registered method (built-in, or an installed "
+                       "plugin's: an unknown --method lists them all) with the one trainer. "
+                       "Writes a run directory: config.yaml, checkpoints (state dicts), "
+                       "metrics.csv, TensorBoard events, figures. Runs unchanged under torchrun "
+                       "(DDP). --method NAME takes NAME's settings from the config's models.NAME, "
+                       "then --set model.FIELD=VALUE.")
     p.add_argument("--data", required=True, type=Path, help="data set directory")
     p.add_argument("--out", required=True, type=Path, help="run directory to create")
-    p.add_argument("--epochs", type=_positive(), help="epochs (paper 30)")
-    p.add_argument("--batch-size", type=_positive(), help="batch size (paper 128)")
-    p.add_argument("--lr", type=_positive(float), help="learning rate (paper 1e-3)")
-    p.add_argument("--seed", type=int, help="training seed")
-    p.add_argument("--device", choices=["auto", "cpu", "cuda"], help="device (auto: CUDA if any)")
-    p.add_argument("--precision", choices=["auto", "fp32", "bf16"], help="autocast precision")
-    p.add_argument("--compile", action="store_true", default=None, help="torch.compile the model")
-    p.add_argument("--max-steps-per-epoch", type=_non_negative, help="cap steps per epoch (0=all)")
+    _config_flags(p, "train")
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
     _common_config(p)
 
@@ -128,14 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a reference controller instead of a model")
     p.add_argument("--data", required=True, type=Path, help="data set (its test split)")
     p.add_argument("--out", required=True, type=Path, help="results directory")
-    p.add_argument("--goals", help="comma list of 90,0,135,45,random")
-    p.add_argument("--episodes", type=_positive(), help="episodes per goal")
-    p.add_argument("--seed", type=int, help="episode-list seed")
-    p.add_argument("--workers", type=_non_negative, help="episode worker processes (0 = all)")
-    p.add_argument("--candidates", type=_positive(), help="MPC candidates K (CFM 100)")
-    p.add_argument("--oracle-candidates", type=_positive(), help="K for the oracle")
-    p.add_argument("--actions", type=_positive(), help="actions per episode (paper 20)")
-    p.add_argument("--dr", action="store_true", default=None, help="episodes under DR")
+    _config_flags(p, "eval")
     p.add_argument("--episodes-file", type=Path, help="reuse this episodes.json (paired runs)")
     _common_config(p)
 
@@ -148,10 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", default="0",
                    help="SEED (random initial shape) or DATASET:INDEX (a test trajectory's start)")
     p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--actions", type=_positive(), help="actions (paper 20)")
-    p.add_argument("--candidates", type=_positive(), help="candidates K (CFM 100)")
-    p.add_argument("--horizon", type=_positive(), help="planning horizon (1 = the paper's)")
-    p.add_argument("--optimizer", choices=["random", "cem"], help="for horizon > 1")
+    _config_flags(p, "plan")
     _common_config(p)
 
     p = sub.add_parser("reproduce", help="run the whole study and write the report",
@@ -163,7 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="smoke | demo | quick | paper, or a YAML file (default quick)")
     p.add_argument("--out", required=True, type=Path, help="study directory")
     p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
-                   dest="overrides", help="override a profile field")
+                   dest="overrides", help="override a profile field, e.g. --set "
+                   "study.methods=[ours,my_plugin_method]")
 
     p = sub.add_parser("report", help="regenerate tables and figures from saved results",
                        description="Regenerate report.md / report.html, tables and figures of a "
@@ -172,32 +210,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-# flag name -> config field it sets, per verb (None-valued flags leave the config alone)
-FLAG_FIELDS: dict[str, dict[str, str]] = {
-    "collect": {"trajectories": "data.trajectories", "length": "data.length",
-                "test_trajectories": "data.test_trajectories",
-                "shard_trajectories": "data.shard_trajectories", "workers": "data.workers",
-                "seed": "data.seed", "dr": "data.dr"},
-    "train": {"method": "model.method", "epochs": "train.epochs",
-              "batch_size": "train.batch_size", "lr": "train.lr", "seed": "train.seed",
-              "device": "train.device", "precision": "train.precision",
-              "compile": "train.compile", "max_steps_per_epoch": "train.max_steps_per_epoch"},
-    "eval": {"goals": "eval.goals", "episodes": "eval.episodes", "seed": "eval.seed",
-             "workers": "eval.workers", "candidates": "plan.candidates",
-             "oracle_candidates": "eval.oracle_candidates", "actions": "plan.actions",
-             "dr": "eval.dr"},
-    "plan": {"actions": "plan.actions", "candidates": "plan.candidates",
-             "horizon": "plan.horizon", "optimizer": "plan.optimizer"},
-}
-
-
 def config_from_args(args: argparse.Namespace):
     """Defaults < --config < --set < explicit flags, as a resolved `Config`."""
     from ropelab.config import Config, apply_overrides, load_profile
 
     cfg = load_profile(args.config) if getattr(args, "config", None) else Config()
-    flags = [f"{field}={value}" for name, field in FLAG_FIELDS.get(args.verb, {}).items()
-             if (value := getattr(args, name, None)) is not None]
+    flags = [f"{key}={value}" for flag, key, _ in CONFIG_FLAGS.get(args.verb, [])
+             if (value := getattr(args, _dest(flag), None)) is not None]
     return apply_overrides(cfg, list(getattr(args, "overrides", [])) + flags)
 
 

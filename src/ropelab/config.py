@@ -1,9 +1,10 @@
 """Typed configuration: one dataclass per concern, loaded from YAML/JSON and CLI overrides.
 
-Field comments are the documentation: units in the name or the comment, paper-derived values
-cite their source (CFM = wilson1yan/contrastive-forward-model and its rope_dr.{xml,py}).
-A profile in configs/ is a YAML file with one section per dataclass; `load_profile` reads it,
-`apply_overrides` applies `section.field=value` strings, `to_dict` / `from_dict` round-trip.
+Field comments are the documentation (`field_docs` hands them to the CLI's --help): units in
+the name or the comment, paper-derived values cite their source (CFM =
+wilson1yan/contrastive-forward-model and its rope_dr.{xml,py}). A profile in configs/ is a YAML
+file with one section per dataclass; `load_profile` reads it, `apply_overrides` applies
+`section.field=value` strings, `to_dict` / `from_dict` round-trip.
 
 Methods own their settings: each method module (ropelab.models) declares a `MethodConfig`
 subclass, and the method registry parses a `model:` section with the class of the method it
@@ -15,7 +16,11 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import inspect
+import io
 import json
+import textwrap
+import tokenize
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
@@ -112,15 +117,15 @@ class MethodConfig:
 class TrainConfig:
     """The one trainer (Adam; paper values)."""
 
-    epochs: int = 30  # paper: 30
-    batch_size: int = 128  # paper: 128 (127 negatives)
-    lr: float = 1e-3  # paper: 1e-3
+    epochs: int = 30  # passes over the training split (paper: 30)
+    batch_size: int = 128  # transitions per optimizer step (paper: 128, so 127 negatives)
+    lr: float = 1e-3  # Adam learning rate (paper: 1e-3)
     weight_decay: float = 1e-6  # paper: 1e-6
     grad_clip: float = 20.0  # gradient-norm clip (CFM)
     warmup_steps: int = 0  # linear lr warm-up from 0 (measured: lengthens the contrastive start)
-    seed: int = 0  # model init, batch order
-    device: str = "auto"  # auto | cpu | cuda
-    precision: str = "auto"  # auto | fp32 | bf16 (autocast)
+    seed: int = 0  # training seed: model init and batch order
+    device: str = "auto"  # auto (CUDA when present) | cpu | cuda
+    precision: str = "auto"  # autocast: auto (bf16 where the hardware runs it) | fp32 | bf16
     channels_last: bool = True  # NHWC memory format for conv speed on CPU
     compile: bool = False  # torch.compile the model
     max_steps_per_epoch: int = 0  # 0 = full epoch; >0 caps steps (profiles that must be quick)
@@ -133,7 +138,7 @@ class PlanConfig:
     """Model-predictive control over a WorldModel."""
 
     candidates: int = 100  # K candidate actions per step (CFM: 100)
-    horizon: int = 1  # 1 = the paper's one-step MPC; >1 = multi-step
+    horizon: int = 1  # planning horizon: 1 = the paper's one-step MPC; >1 = multi-step
     optimizer: str = "random"  # for horizon > 1: random (shooting) | cem
     cem_iterations: int = 3  # CEM refinement rounds
     cem_elites: int = 10  # CEM elite count
@@ -145,7 +150,7 @@ class PlanConfig:
 class EvalConfig:
     """The paired evaluation: the same saved episode list for every method and controller."""
 
-    goals: tuple[str, ...] = PAPER_GOALS  # goals to evaluate, in the paper's column order
+    goals: tuple[str, ...] = PAPER_GOALS  # comma list of 90,0,135,45,random (paper's order)
     episodes: int = 20  # episodes per goal (CFM: 1,000)
     seed: int = 0  # seeds the episode list
     workers: int = 0  # episode worker processes; 0 means all cores
@@ -354,6 +359,27 @@ def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
         data["model"].update({n: v for m, n, v in per_method if m == method})
     data["model"].update(model)
     return from_dict(Config, data)
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """Field name -> the comment on its line in the class source (and its bases'): the
+    documentation of a config field, which the CLI's --help reuses (CleanRL's pattern)."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            source = textwrap.dedent(inspect.getsource(klass))
+        except (OSError, TypeError):  # no source (a frozen build): --help goes without
+            continue
+        names = {f.name for f in dataclasses.fields(klass)}
+        first: dict[int, str] = {}  # line -> its first name token
+        for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+            if tok.type == tokenize.NAME:
+                first.setdefault(tok.start[0], tok.string)
+            elif tok.type == tokenize.COMMENT and first.get(tok.start[0]) in names:
+                docs[first[tok.start[0]]] = tok.string.lstrip("#").strip()
+    return docs
 
 
 def save_config(cfg: Any, path: str | Path) -> None:

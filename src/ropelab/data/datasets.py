@@ -101,9 +101,11 @@ class SequenceDataset(_View):
 
 
 def dataset_for(kind: str, root: str | Path, split: str, length: int = 10) -> Any:
-    """The view a method's `data_kind` asks for ("transition" or "sequence")."""
+    """The view a method's `data_kind` asks for ("transition", or "sequence" windows of
+    `length` actions); the trainer and the tests build their views here."""
     if kind == "transition":
         return TransitionDataset(root, split)
     if kind == "sequence":
         return SequenceDataset(root, split, length)
-    raise ValueError(f"unknown data kind {kind!r}; expected 'transition' or 'sequence'")
+    raise UserError(f"unknown data kind {kind!r} (a method's data_kind); use 'transition' or "
+                    "'sequence'")

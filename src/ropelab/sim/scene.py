@@ -2,14 +2,14 @@
 
 Geometry and physics follow CFM's rope_dr.xml (PAPER.md appendix), re-derived from
 `SimConfig`; every number below comes from the config or is a purely visual constant.
-MuJoCo no longer has `composite type="rope"`, so the chain is built body by body: link 0
-carries a free joint, every later link hangs off its predecessor with two hinges (about the
-link's y and z axes: bending in and out of the table plane) at the shared end point.
+CFM's `composite type="rope"` is not in current MuJoCo, so the chain is built body by body:
+link 0 carries a free joint, every later link hangs off its predecessor with two hinges (about
+the link's y and z axes: bending in and out of the table plane) at the shared end point.
 
-Rendering speed (issue 2): shadows, reflections and the skybox are switched off per scene in
-`render.py`; here the model asks for no multisampling (`offsamples=0`) and coarse meshes for
-capsules and the plane (`numslices`/`numstacks`), which make a 64x64 render ~50x faster with
-an image that looks the same at that size.
+Rendering speed (collection renders every frame it stores): shadows, reflections and the skybox
+are switched off per scene in `render.py`; here the model asks for no multisampling
+(`offsamples=0`) and coarse meshes for capsules and the plane (`numslices`/`numstacks`), which
+make a 64x64 render ~50x faster with an image that looks the same at that size.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def build_spec(sim: SimConfig) -> mujoco.MjSpec:
     spec = mujoco.MjSpec()
     spec.modelname = "ropelab_rope"
     spec.option.timestep = sim.timestep_s
-    # Sparse Jacobians: +15-20% mj_step/s on the 54-DOF chain with identical results (issue 2).
+    # Sparse Jacobians: +15-20% mj_step/s on the 54-DOF chain with identical results.
     spec.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
 
     vis = spec.visual

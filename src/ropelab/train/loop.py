@@ -70,17 +70,10 @@ def build_datasets(model: WorldModel, data_dir: Path) -> dict[str, Dataset]:
     The views raise UserError for a directory that is not a data set, an empty split and
     images of another size than the models take.
     """
-    from ropelab.data.datasets import SequenceDataset, TransitionDataset
+    from ropelab.data.datasets import dataset_for
 
-    if model.data_kind == "transition":
-        views = {s: TransitionDataset(data_dir, s) for s in ("train", "test")}
-    elif model.data_kind == "sequence":
-        views = {s: SequenceDataset(data_dir, s, model.sequence_length())
-                 for s in ("train", "test")}
-    else:
-        raise ValueError(f"{type(model).__name__}.data_kind={model.data_kind!r}: "
-                         "expected 'transition' or 'sequence'")
-    return views
+    length = model.sequence_length() if model.data_kind == "sequence" else 0
+    return {s: dataset_for(model.data_kind, data_dir, s, length) for s in ("train", "test")}
 
 
 def batch_rows(model: WorldModel, batch_size: int) -> int:
