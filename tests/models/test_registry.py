@@ -85,3 +85,25 @@ def test_state_dict_round_trip(name):
         z, z_fresh = model.encode(images), fresh.encode(images)
         assert torch.equal(z, z_fresh)
         assert torch.equal(model.predict(z, action), fresh.predict(z_fresh, action))
+
+
+def test_plugin_entry_points_are_listed_and_loaded_lazily(monkeypatch):
+    """An entry point is only a name until used; a broken one is a UserError naming it."""
+    from importlib.metadata import EntryPoint
+
+    from ropelab.models import registry
+
+    points = {"good": EntryPoint("good", "ropelab.models.contrastive:CFMModel", "ropelab.methods"),
+              "broken": EntryPoint("broken", "no_such_module:Model", "ropelab.methods"),
+              "not_a_model": EntryPoint("not_a_model", "ropelab.config:Config",
+                                        "ropelab.methods")}
+    monkeypatch.setattr(registry, "_plugins", lambda: points)
+    monkeypatch.setattr(registry, "_LOADED", dict(registry._LOADED))
+    names = method_names()
+    assert names[:5] == registry.builtin_method_names()
+    assert {"good", "broken", "not_a_model"} <= set(names)
+    assert build_method("good").cfg.method == "good"
+    with pytest.raises(UserError, match="no_such_module:Model.*failed to load"):
+        method_class("broken")
+    with pytest.raises(UserError, match="not a ropelab WorldModel"):
+        method_class("not_a_model")

@@ -1,0 +1,108 @@
+"""A method from another package: pip-installed beside ropelab, found through its entry point
+(group `ropelab.methods`) by the whole smoke study and by train, eval and plan, with no file of
+ropelab's src/ changed. The plugin is tests/plugins/ropelab_mlp_method, the example of
+docs/architecture.md (a test below checks that the two are the same code).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PLUGIN = Path(__file__).parent / "plugins" / "ropelab_mlp_method"
+NAME = "mlp_contrastive"  # its entry point's name
+SMOKE = ["--set", "eval.workers=1", "--set", "data.workers=1"]  # spawn costs more than it saves
+
+
+def _src_status() -> str | None:
+    """`git status` of src/ (None outside a git checkout): the install must not touch it."""
+    try:
+        r = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=ROOT,
+                           capture_output=True, text=True, timeout=60)
+    except OSError:
+        return None
+    return r.stdout if r.returncode == 0 else None
+
+
+def _ropelab(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ropelab", *args], env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def plugin(tmp_path_factory) -> dict:
+    """The plugin installed into a temporary site directory, and the smoke study run with it."""
+    root = tmp_path_factory.mktemp("plugin")
+    before = _src_status()
+    source = root / "source"  # setuptools builds in the source tree: keep tests/ clean
+    shutil.copytree(PLUGIN, source)
+    site = root / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+                    "--no-build-isolation", "--no-index", "--target", str(site), str(source)],
+                   check=True, capture_output=True, timeout=300)
+    path = os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "PYTHONPATH": path}
+    study = root / "study"
+    r = _ropelab(env, "reproduce", "--profile", "smoke", "--out", str(study), *SMOKE,
+                 "--set", f"study.methods=[cfm,{NAME}]", "--set", "study.controllers=[noop]")
+    assert r.returncode == 0, r.stderr[-4000:]
+    return {"env": env, "study": study, "root": root, "src_before": before}
+
+
+def test_the_report_shows_the_plugin_in_every_table(plugin):
+    md = (plugin["study"] / "report.md").read_text()
+    tables = {m.group(1): m.group(2) for m in re.finditer(r"## (Table \d)[^\n]*\n(.*?)(?=\n## )",
+                                                          md, re.S)}
+    assert set(tables) == {"Table 1", "Table 2", "Table 3"}
+    for section in tables.values():
+        row = next(line for line in section.splitlines() if line.startswith(f"| {NAME} |"))
+        assert "(—)" in row  # the paper has no number for it
+    assert f"| {NAME} − noop |" in tables["Table 1"] and f"| {NAME} − noop |" in tables["Table 2"]
+    stages = json.loads((plugin["study"] / "stages.json").read_text())
+    assert {f"train/{NAME}/nodr", f"train/{NAME}/dr", f"eval/{NAME}/dr"} <= set(stages)
+
+
+def test_train_eval_and_plan_find_the_plugin(plugin):
+    env, root = plugin["env"], plugin["root"]
+    data = next((plugin["study"] / "data").glob("nodr-*"))
+    run = root / "run"
+    r = _ropelab(env, "train", "--method", NAME, "--config", "smoke", "--data", str(data),
+                 "--out", str(run), "--set", "model.width=32")
+    assert r.returncode == 0, r.stderr[-4000:]
+    r = _ropelab(env, "eval", "--run", str(run), "--data", str(data), "--out", str(root / "ev"),
+                 "--config", "smoke", "--goals", "90", "--workers", "1")
+    assert r.returncode == 0, r.stderr[-4000:]
+    assert json.loads((root / "ev" / "results.json").read_text())["method"] == NAME
+    r = _ropelab(env, "plan", "--run", str(run), "--goal", "90", "--out", str(root / "plan"),
+                 "--actions", "1", "--candidates", "4")
+    assert r.returncode == 0, r.stderr[-4000:]
+    assert json.loads((root / "plan" / "plan.json").read_text())["method"] == NAME
+
+
+def test_an_unknown_method_lists_built_in_and_plugin_methods(plugin):
+    r = _ropelab(plugin["env"], "train", "--method", "nosuch", "--data", "d", "--out", "o")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "unknown method 'nosuch'" in r.stderr and "ours" in r.stderr and NAME in r.stderr
+
+
+def test_no_file_under_src_changed(plugin):
+    if plugin["src_before"] is None:
+        pytest.skip("not a git checkout")
+    assert _src_status() == plugin["src_before"]
+
+
+def test_docs_show_exactly_the_plugin():
+    """docs/architecture.md's example method and entry point are this plugin's code."""
+    docs = (ROOT / "docs" / "architecture.md").read_text()
+    blocks = re.findall(r"```(?:python|toml)\n(.*?)```", docs, re.S)
+    assert (PLUGIN / "ropelab_mlp_method.py").read_text() in blocks
+    entry = (PLUGIN / "pyproject.toml").read_text().split("[project.entry-points", 1)[1]
+    assert any("[project.entry-points" + entry.split("\n\n")[0] in b for b in blocks)
