@@ -24,14 +24,6 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _common_config(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="FILE", help="YAML/JSON config or profile name (configs/)")
-    p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
-                   dest="overrides",
-                   help="override any config field, e.g. --set sim.settle_steps=10; a method's "
-                   "own: --set model.z_dim=16, or by name: --set models.planet.free_nats=1")
-
-
 def _positive(kind: type = int) -> Callable[[str], int | float]:
     def parse(text: str) -> int | float:
         try:
@@ -102,8 +94,9 @@ def _dest(flag: str) -> str:
     return flag.lstrip("-").replace("-", "_")
 
 
-def _config_flags(p: argparse.ArgumentParser, verb: str) -> None:
-    """The verb's CONFIG_FLAGS, each with its config field's comment as help."""
+def _config_flags(p: argparse.ArgumentParser, verb: str, resume: str | None = None) -> None:
+    """The verb's CONFIG_FLAGS, each with its config field's comment as help; --resume (with
+    this help) for a verb that resumes; then --config and --set."""
     from ropelab.config import Config, field_docs
 
     sections = get_type_hints(Config)
@@ -111,6 +104,13 @@ def _config_flags(p: argparse.ArgumentParser, verb: str) -> None:
         section, name = key.split(".")
         doc = field_docs(sections[section]).get(name, "").replace("%", "%%")  # % formats help
         p.add_argument(flag, dest=_dest(flag), help=f"{key}: {doc}", **kwargs)
+    if resume:
+        p.add_argument("--resume", action="store_true", help=resume)
+    p.add_argument("--config", metavar="FILE", help="YAML/JSON config or profile name (configs/)")
+    p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
+                   dest="overrides",
+                   help="override any config field, e.g. --set sim.settle_steps=10; a method's "
+                   "own: --set model.z_dim=16, or by name: --set models.planet.free_nats=1")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -131,9 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "in parallel worker processes, as .npy shards. Same seed, same bytes, "
                        "whatever the worker count.")
     p.add_argument("--out", required=True, type=Path, help="data set directory to create")
-    _config_flags(p, "collect")
-    p.add_argument("--resume", action="store_true", help="continue an interrupted collection")
-    _common_config(p)
+    _config_flags(p, "collect", resume="continue an interrupted collection")
 
     p = sub.add_parser("verify", help="check every shard of a data set",
                        description="Check every shard (shapes, dtypes, checksums, config match); "
@@ -161,9 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "then --set model.FIELD=VALUE.")
     p.add_argument("--data", required=True, type=Path, help="data set directory")
     p.add_argument("--out", required=True, type=Path, help="run directory to create")
-    _config_flags(p, "train")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
-    _common_config(p)
+    _config_flags(p, "train", resume="continue the run in --out exactly")
 
     p = sub.add_parser("eval", help="evaluate a trained run or a controller on paired episodes",
                        description="Run a trained model (MPC) or a reference controller (random, "
@@ -175,9 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a reference controller instead of a model")
     p.add_argument("--data", required=True, type=Path, help="data set (its test split)")
     p.add_argument("--out", required=True, type=Path, help="results directory")
-    _config_flags(p, "eval")
     p.add_argument("--episodes-file", type=Path, help="reuse this episodes.json (paired runs)")
-    _common_config(p)
+    _config_flags(p, "eval")
 
     p = sub.add_parser("plan", help="plan one episode toward a goal and draw it",
                        description="Plan with a trained run toward a named goal or a goal image; "
@@ -189,7 +184,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="SEED (random initial shape) or DATASET:INDEX (a test trajectory's start)")
     p.add_argument("--out", required=True, type=Path, help="output directory")
     _config_flags(p, "plan")
-    _common_config(p)
 
     p = sub.add_parser("reproduce", help="run the whole study and write the report",
                        description="Collect (no DR and DR), train every method, evaluate all of "
