@@ -57,7 +57,7 @@ class SimConfig:
     reset_force_links: tuple[int, ...] = (3, 8, 10, 20)  # links pushed at reset (CFM)
     reset_force_steps: int = 130  # steps with the reset forces on (CFM)
     reset_settle_steps: int = 50  # steps with no force after the reset forces (CFM)
-    rope_rgb_threshold: int = ROPE_RGB_THRESHOLD  # rope mask: all channels > this (CFM)
+    rope_rgb_threshold: int = ROPE_RGB_THRESHOLD  # rope mask: every channel > this (CFM)
 
 
 @dataclass
@@ -150,7 +150,7 @@ class PlanConfig:
 class EvalConfig:
     """The paired evaluation: the same saved episode list for every method and controller."""
 
-    goals: tuple[str, ...] = PAPER_GOALS  # comma list of 90,0,135,45,random (paper's order)
+    goals: tuple[str, ...] = PAPER_GOALS  # goals: a list of 90,0,135,45,random (paper's order)
     episodes: int = 20  # episodes per goal (CFM: 1,000)
     seed: int = 0  # seeds the episode list
     workers: int = 0  # episode worker processes; 0 means all cores

@@ -15,10 +15,10 @@ negatives per row instead of silently shrinking to the local 127.
 instead of 2 B T passes for B T separate transitions. The `data_kind` property says "sequence"
 when encode_once is on; the trainer reads `model.data_kind` and `model.sequence_length()`
 (ContrastiveConfig.sequence_length) to pick its data set view. Here consecutive frames of a
-trajectory are in one batch, so the candidate
-set contains copies of a row's own frames: a candidate is dropped for a row when it is that row's
-own current frame or its positive frame (matched by frame identity, not by value), so that the
-positive never competes with itself. Rows therefore have B T - 2 or B T - 1 negatives.
+trajectory are in one batch, so the candidate set contains copies of a row's own frames: a
+candidate is dropped for a row when it is that row's own current frame or its positive frame
+(matched by frame identity, not by value), so that the positive never competes with itself.
+Rows therefore have B T - 2 or B T - 1 negatives.
 
 The start (`ContrastiveConfig.latent_norm`, a departure from the paper, on by default): at
 initialisation both encoders map every rope image to almost the same latent (median pairwise
@@ -104,6 +104,7 @@ class ContrastiveModel(WorldModel):
         return "sequence" if self.cfg.encode_once else "transition"
 
     def sequence_length(self) -> int:
+        """The window length encode_once reads (ContrastiveConfig.sequence_length)."""
         return self.cfg.sequence_length
 
     # ---- planner interface ------------------------------------------------------------

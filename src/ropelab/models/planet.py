@@ -18,10 +18,10 @@ Design choices and why:
   script trains a purely stochastic SSM whose posterior sees only the image; the RSSM is the
   method Hafner et al. found necessary, so it is the fairer baseline.
 - Sizes are PlaNet's and CFM's defaults: belief 200, state 30, hidden 200, 1024-d conv
-  embedding, std floor 0.1. They are PlanetConfig's own fields, apart from the contrastive
-  methods' z_dim and hidden (CFM's latent size 8 and MLP width 64, a different model). 5.04 M
-  params (conv encoder 0.69 M, RSSM 0.56 M, decoder 3.80 M); the embedding's 1024 is fixed by
-  the conv stack (`PlanetEncoder`).
+  embedding, std floor 0.1. They are PlanetConfig's own fields, distinct from the contrastive
+  methods' z_dim and hidden (CFM's latent size 8 and MLP width 64). 5.04 M params (conv
+  encoder 0.69 M, RSSM 0.56 M, decoder 3.80 M); the embedding's 1024 is fixed by the conv
+  stack (`PlanetEncoder`).
 - Frame 0 has a posterior from the zero belief and a (learned, constant) prior p(s_0 | h_0 = 0),
   so every frame, the first included, is reconstructed and KL-regularised; this is also exactly
   the state `encode` computes for planning, so planning uses a state the loss trained.
@@ -164,6 +164,7 @@ class PlaNet(WorldModel):
         self.decoder = PlanetDecoder(cfg.belief_dim + cfg.state_dim, self.embed_dim)
 
     def sequence_length(self) -> int:
+        """The training window length (PlanetConfig.sequence_length)."""
         return self.cfg.sequence_length
 
     # ---- filtering over a window ---------------------------------------------------------
