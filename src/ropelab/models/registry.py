@@ -2,7 +2,7 @@
 
 A built-in method is one file in models/ and one line in `BUILTIN_METHODS`. A method from
 another package is one file there and one entry point in its pyproject.toml, in the group
-`ropelab.methods` (the way gymnasium and pytest find plugins), with the same `module:Class`
+`ropelab.methods` (the way pytest finds its plugins), with the same `module:Class`
 value:
 
     [project.entry-points."ropelab.methods"]
@@ -33,7 +33,7 @@ log = get_logger(__name__)
 
 ENTRY_POINT_GROUP = "ropelab.methods"
 
-# The built-in methods in the paper's table order of the study (name -> "module:Class").
+# The built-in methods, in the order the study trains them (name -> "module:Class").
 BUILTIN_METHODS = {
     "ours": "ropelab.models.contrastive:OursModel",
     "cfm": "ropelab.models.contrastive:CFMModel",
@@ -79,7 +79,7 @@ def _plugins() -> dict[str, metadata.EntryPoint]:
 
 
 def builtin_method_names() -> list[str]:
-    """The built-in methods, in the study's row order."""
+    """The built-in methods (StudyConfig.methods' default), in the study's training order."""
     return list(BUILTIN_METHODS)
 
 
