@@ -51,7 +51,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "src")]  # bench.common; ropelab without installing
 
 from bench.common import machine  # noqa: E402
-from ropelab.config import Config, ModelConfig, load_profile  # noqa: E402
+from ropelab.config import Config, load_profile  # noqa: E402
 from ropelab.train import distributed, rundir  # noqa: E402
 from ropelab.train.checkpoint import checkpoint_path, load_checkpoint  # noqa: E402
 from ropelab.train.loop import _StopSignal, _to, _Trainer, train  # noqa: E402
@@ -301,7 +301,7 @@ def run(argv: list[str] | None) -> int:
 
         report["throughput"] = {}
         for m in methods:
-            mcfg = dataclasses.replace(cfg, model=ModelConfig(method=m))
+            mcfg = dataclasses.replace(cfg, model=cfg.method_config(m))
             report["throughput"][m] = time_method(
                 mcfg, data, tmp / f"speed-{m}", device, args.steps, args.warmup,
                 args.windows if m == GOAL_METHOD else 1)
@@ -320,7 +320,7 @@ def run(argv: list[str] | None) -> int:
 
         print(f"\nresume check ({GOAL_METHOD}, batch {batch}, 2 epochs of "
               f"{args.resume_steps} steps)...", flush=True)
-        resume = check_resume(dataclasses.replace(cfg, model=ModelConfig(method=GOAL_METHOD)),
+        resume = check_resume(dataclasses.replace(cfg, model=cfg.method_config(GOAL_METHOD)),
                               data, tmp, args.resume_steps, device)
         report["resume"] = resume
         save()

@@ -1,22 +1,33 @@
 """Typed configuration: one dataclass per concern, loaded from YAML/JSON and CLI overrides.
 
-Field comments are the documentation: units in the name or the comment, paper-derived values
-cite their source (CFM = wilson1yan/contrastive-forward-model and its rope_dr.{xml,py}).
-A profile in configs/ is a YAML file with one section per dataclass; `load_profile` reads it,
-`apply_overrides` applies `section.field=value` strings, `to_dict` / `from_dict` round-trip.
+Field comments are the documentation (`field_docs` hands them to the CLI's --help): units in
+the name or the comment, paper-derived values cite their source (CFM =
+wilson1yan/contrastive-forward-model and its rope_dr.{xml,py}). A profile in configs/ is a YAML
+file with one section per dataclass; `load_profile` reads it, `apply_overrides` applies
+`section.field=value` strings, `to_dict` / `from_dict` round-trip.
+
+Methods own their settings: each method module (ropelab.models) declares a `MethodConfig`
+subclass, and the method registry parses a `model:` section with the class of the method it
+names. `model:` holds the settings of the method a run trains (`model.method`); `models:` holds
+settings per method name for a config that runs several (the study) or switches (`--method`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import inspect
+import io
 import json
+import textwrap
+import tokenize
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
 
 import yaml
 
+from ropelab.task import FIGURE5_GOAL, PAPER_GOALS, ROPE_RGB_THRESHOLD
 from ropelab.utils.errors import UserError
 
 
@@ -46,7 +57,7 @@ class SimConfig:
     reset_force_links: tuple[int, ...] = (3, 8, 10, 20)  # links pushed at reset (CFM)
     reset_force_steps: int = 130  # steps with the reset forces on (CFM)
     reset_settle_steps: int = 50  # steps with no force after the reset forces (CFM)
-    rope_rgb_threshold: int = 150  # rope mask: all channels > this (CFM), undistorted colours
+    rope_rgb_threshold: int = ROPE_RGB_THRESHOLD  # rope mask: every channel > this (CFM)
 
 
 @dataclass
@@ -88,38 +99,33 @@ class DataConfig:
     dr: bool = False  # domain randomization (see RandomizationConfig)
 
 
-@dataclass
-class ModelConfig:
-    """Which method and its architecture; methods read the fields that concern them."""
+DEFAULT_METHOD = "ours"  # the paper's method
 
-    method: str = "ours"  # registry name: ours, cfm, visual_forward, autoencoder, planet
-    encoder: str = ""  # encoder override ("" = the method's own: resnet for ours, cfm for cfm)
-    z_dim: int = 8  # latent size (CFM rope: 8)
-    dynamics: str = "reparam_w_tanh"  # linear | mlp | reparam_w_tanh (CFM's best for rope)
-    hidden: int = 64  # hidden width of MLP dynamics
-    latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
-    # (measured: makes the contrastive start robust; docs/training.md)
-    negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
-    encode_once: bool = False  # encode each distinct frame once (needs sequence batches)
-    sequence_length: int = 10  # window length T for sequence methods (PlaNet)
-    free_nats: float = 3.0  # PlaNet KL free nats
-    kl_scale: float = 1.0  # PlaNet KL weight
-    latent_loss_scale: float = 1.0  # autoencoder: weight of the latent prediction loss
+
+@dataclass
+class MethodConfig:
+    """A method's settings: the registry name, plus the fields of the method's own subclass.
+
+    A method module subclasses this with the fields it reads (e.g. `ContrastiveConfig`); a
+    method without settings of its own uses this class as is.
+    """
+
+    method: str = DEFAULT_METHOD  # registry name: a built-in method or a plugin's
 
 
 @dataclass
 class TrainConfig:
     """The one trainer (Adam; paper values)."""
 
-    epochs: int = 30  # paper: 30
-    batch_size: int = 128  # paper: 128 (127 negatives)
-    lr: float = 1e-3  # paper: 1e-3
+    epochs: int = 30  # passes over the training split (paper: 30)
+    batch_size: int = 128  # transitions per optimizer step (paper: 128, so 127 negatives)
+    lr: float = 1e-3  # Adam learning rate (paper: 1e-3)
     weight_decay: float = 1e-6  # paper: 1e-6
     grad_clip: float = 20.0  # gradient-norm clip (CFM)
     warmup_steps: int = 0  # linear lr warm-up from 0 (measured: lengthens the contrastive start)
-    seed: int = 0  # model init, batch order
-    device: str = "auto"  # auto | cpu | cuda
-    precision: str = "auto"  # auto | fp32 | bf16 (autocast)
+    seed: int = 0  # training seed: model init and batch order
+    device: str = "auto"  # auto (CUDA when present) | cpu | cuda
+    precision: str = "auto"  # autocast: auto (bf16 where the hardware runs it) | fp32 | bf16
     channels_last: bool = True  # NHWC memory format for conv speed on CPU
     compile: bool = False  # torch.compile the model
     max_steps_per_epoch: int = 0  # 0 = full epoch; >0 caps steps (profiles that must be quick)
@@ -132,7 +138,7 @@ class PlanConfig:
     """Model-predictive control over a WorldModel."""
 
     candidates: int = 100  # K candidate actions per step (CFM: 100)
-    horizon: int = 1  # 1 = the paper's one-step MPC; >1 = multi-step
+    horizon: int = 1  # planning horizon: 1 = the paper's one-step MPC; >1 = multi-step
     optimizer: str = "random"  # for horizon > 1: random (shooting) | cem
     cem_iterations: int = 3  # CEM refinement rounds
     cem_elites: int = 10  # CEM elite count
@@ -144,7 +150,7 @@ class PlanConfig:
 class EvalConfig:
     """The paired evaluation: the same saved episode list for every method and controller."""
 
-    goals: tuple[str, ...] = ("90", "0", "135", "45", "random")  # paper's column order
+    goals: tuple[str, ...] = PAPER_GOALS  # goals: a list of 90,0,135,45,random (paper's order)
     episodes: int = 20  # episodes per goal (CFM: 1,000)
     seed: int = 0  # seeds the episode list
     workers: int = 0  # episode worker processes; 0 means all cores
@@ -152,14 +158,26 @@ class EvalConfig:
     dr: bool = False  # draw the evaluation episodes under domain randomization
 
 
+def _builtin_methods() -> tuple[str, ...]:
+    from ropelab.models.registry import builtin_method_names
+
+    return tuple(builtin_method_names())
+
+
+def _default_model() -> MethodConfig:
+    from ropelab.models.registry import default_config
+
+    return default_config(DEFAULT_METHOD)
+
+
 @dataclass
 class StudyConfig:
     """What `ropelab reproduce` runs: which methods, controllers and tables."""
 
-    methods: tuple[str, ...] = ("ours", "cfm", "visual_forward", "autoencoder", "planet")
+    methods: tuple[str, ...] = field(default_factory=_builtin_methods)  # default: built-in ones
     controllers: tuple[str, ...] = ("random", "noop", "oracle")  # reference controllers
     dr: bool = True  # Table 2: also collect a DR data set, train on it, evaluate under DR
-    figure_goal: str = "90"  # the goal of the Figure-5 grid (paper: vertical)
+    figure_goal: str = FIGURE5_GOAL  # the goal of the report's Figure-5 grid
 
 
 @dataclass
@@ -169,11 +187,21 @@ class Config:
     sim: SimConfig = field(default_factory=SimConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     data: DataConfig = field(default_factory=DataConfig)
-    model: ModelConfig = field(default_factory=ModelConfig)
+    model: MethodConfig = field(default_factory=_default_model)  # the method a run trains
+    models: dict[str, MethodConfig] = field(default_factory=dict)  # settings per method name
     train: TrainConfig = field(default_factory=TrainConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     study: StudyConfig = field(default_factory=StudyConfig)
+
+    def method_config(self, name: str) -> MethodConfig:
+        """The settings method `name` runs with: `model` if it is the run's method, else its
+        `models` entry, else its defaults (UserError for an unknown name)."""
+        from ropelab.models.registry import default_config
+
+        if name == self.model.method:
+            return self.model
+        return self.models.get(name) or default_config(name)
 
 
 T = TypeVar("T")
@@ -184,8 +212,28 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return json.loads(json.dumps(dataclasses.asdict(cfg)))
 
 
+def _method_section(value: Any, where: str, name: str | None = None) -> MethodConfig:
+    """A `model:` section (or the `models:` entry of method `name`), parsed by the registry
+    with the config class of the method it names."""
+    from ropelab.models.registry import parse_config
+
+    if not isinstance(value, dict):
+        raise UserError(f"config {where}: expected a mapping, got {value!r}")
+    if name is not None:
+        if value.get("method", name) != name:
+            raise UserError(f"config {where}: method {value['method']!r} under {name!r}")
+        value = {**value, "method": name}
+    return parse_config(value, where)
+
+
 def _coerce(tp: Any, value: Any, where: str) -> Any:
     origin = getattr(tp, "__origin__", None)
+    if tp is MethodConfig:
+        return _method_section(value, where)
+    if origin is dict:  # `models:`, method name -> its settings
+        if not isinstance(value, dict):
+            raise UserError(f"config {where}: expected a mapping of method names, got {value!r}")
+        return {str(k): _method_section(v, f"{where}.{k}", str(k)) for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise UserError(f"config {where}: expected a mapping, got {value!r}")
@@ -223,12 +271,25 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
 def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
     """Build `cls` from a dict, type-checking fields; unknown keys are an error."""
     hints = get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(data) - names
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = set(data) - set(names)
     if unknown:
-        raise UserError(f"config {where or cls.__name__}: unknown field(s) {sorted(unknown)}")
+        raise UserError(f"config {where or cls.__name__}: unknown field(s) {sorted(unknown)}; "
+                        f"fields: {', '.join(names)}")
+    if cls is Config:
+        data = _layer_model_section(data)
     kwargs = {k: _coerce(hints[k], v, f"{where}.{k}".lstrip(".")) for k, v in data.items()}
     return cls(**kwargs)
+
+
+def _layer_model_section(data: dict[str, Any]) -> dict[str, Any]:
+    """The `model:` section over the `models:` entry of the method it names: a profile's
+    per-method settings apply to `ropelab train` too, and what `model:` says wins."""
+    model, models = data.get("model") or {}, data.get("models") or {}
+    if not isinstance(model, dict) or not isinstance(models, dict):
+        return data  # _coerce names the bad section
+    base = models.get(model.get("method", DEFAULT_METHOD)) or {}
+    return {**data, "model": {**base, **model}} if isinstance(base, dict) else data
 
 
 def load_config(path: str | Path) -> Config:
@@ -262,17 +323,63 @@ def load_profile(name_or_path: str) -> Config:
 
 
 def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
-    """Apply `section.field=value` strings (e.g. `train.epochs=3`) to a copy of `cfg`."""
+    """Apply `section.field=value` strings to a copy of `cfg`: `train.epochs=3`, the run's
+    method `model.z_dim=16`, a named method's `models.planet.free_nats=1`.
+
+    `model.method=NAME` (the `--method` flag) naming another method than `cfg.model.method`
+    starts the model section afresh, from NAME's `models` entry or its defaults: the settings
+    of one method are not another's. Model fields are checked against the method's own.
+    """
     data = to_dict(cfg)
+    model: dict[str, Any] = {}
+    per_method: list[tuple[str, str, Any]] = []
     for item in overrides:
         if "=" not in item or "." not in item.split("=", 1)[0]:
             raise UserError(f"override {item!r}: expected section.field=value")
-        key, value = item.split("=", 1)
+        key, text = item.split("=", 1)
         section, name = key.split(".", 1)
-        if section not in data or name not in data[section]:
+        value = yaml.safe_load(text) if text else text
+        if section == "model":
+            model[name] = value
+        elif section == "models":
+            method, _, name = name.partition(".")
+            if not name:
+                raise UserError(f"override {item!r}: expected models.METHOD.field=value")
+            per_method.append((method, name, value))
+        elif section not in data or name not in data[section]:
             raise UserError(f"override {item!r}: no config field {key}")
-        data[section][name] = yaml.safe_load(value) if value else value
+        else:
+            data[section][name] = value
+    for method, name, value in per_method:
+        data["models"].setdefault(method, {})[name] = value
+    method = model.get("method", cfg.model.method)
+    if method != cfg.model.method:
+        data["model"] = {}  # from_dict starts it from the `models` entry of `method`
+    else:  # the run's own method: its `models` overrides are its settings too
+        data["model"].update({n: v for m, n, v in per_method if m == method})
+    data["model"].update(model)
     return from_dict(Config, data)
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """Field name -> the comment on its line in the class source (and its bases'): the
+    documentation of a config field, which the CLI's --help reuses (CleanRL's pattern)."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            source = textwrap.dedent(inspect.getsource(klass))
+        except (OSError, TypeError):  # no source (a frozen build): --help goes without
+            continue
+        names = {f.name for f in dataclasses.fields(klass)}
+        first: dict[int, str] = {}  # line -> its first name token
+        for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+            if tok.type == tokenize.NAME:
+                first.setdefault(tok.start[0], tok.string)
+            elif tok.type == tokenize.COMMENT and first.get(tok.start[0]) in names:
+                docs[first[tok.start[0]]] = tok.string.lstrip("#").strip()
+    return docs
 
 
 def save_config(cfg: Any, path: str | Path) -> None:

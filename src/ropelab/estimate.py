@@ -96,7 +96,7 @@ def _calibrate_method(method: str, batch_size: int, precision: str,
     """(train step s, planning s per action, dtype name) of an untrained `method`."""
     import torch
 
-    from ropelab.config import ModelConfig, TrainConfig
+    from ropelab.config import TrainConfig
     from ropelab.models.registry import build_method
     from ropelab.plan.mpc import MPCPlanner
     from ropelab.train.distributed import LossModule
@@ -108,7 +108,7 @@ def _calibrate_method(method: str, batch_size: int, precision: str,
     dtype = resolve_precision(precision, device)
     keep_freed_memory()  # as the trainer runs on CPU
     torch.manual_seed(0)
-    model = build_method(method, ModelConfig(method=method)).to(memory_format=torch.channels_last)
+    model = build_method(method).to(memory_format=torch.channels_last)
     gen = torch.Generator().manual_seed(0)
     rows = batch_rows(model, batch_size)
     if model.data_kind == "sequence":

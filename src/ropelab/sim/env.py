@@ -1,4 +1,5 @@
-"""`RopeEnv`: the rope world as a gymnasium environment, registered as `ropelab/Rope-v0`.
+"""`RopeEnv`: the rope world as a gymnasium environment, `ropelab/Rope-v0` (registered by
+`import ropelab`, see `ropelab/__init__.py`).
 
 Observation: the 64x64 uint8 RGB image; action: Box(-1, 1, (4,)) float32 pick-and-drag (see
 `ropelab.sim`). Episodes never terminate by themselves (the task is defined by the planner's
@@ -16,9 +17,7 @@ from gymnasium import spaces
 
 from ropelab.config import RandomizationConfig, SimConfig
 from ropelab.sim.world import RopeWorld
-
-ENV_ID = "ropelab/Rope-v0"
-MAX_EPISODE_STEPS = 20  # the paper's evaluation episodes take 20 actions
+from ropelab.task import ACTION_DIM
 
 
 class RopeEnv(gymnasium.Env):
@@ -35,7 +34,7 @@ class RopeEnv(gymnasium.Env):
         self.world = RopeWorld(sim, randomization)
         size = self.world.sim.image_size
         self.observation_space = spaces.Box(0, 255, (size, size, 3), dtype=np.uint8)
-        self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), dtype=np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict]:
@@ -77,8 +76,3 @@ class RopeEnv(gymnasium.Env):
     def close(self) -> None:
         """Free the renderers."""
         self.world.close()
-
-
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="ropelab.sim.env:RopeEnv",
-                       max_episode_steps=MAX_EPISODE_STEPS)

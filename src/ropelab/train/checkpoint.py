@@ -2,9 +2,12 @@
 
 A checkpoint holds {"model", "optimizer", "epoch", "step", "batch_in_epoch", "rng", "method",
 "model_config", "best_test_loss", "test_loss", "partial_epoch"}. `model_config` is the
-ModelConfig as a dict, so `load_model` rebuilds the network from the checkpoint alone (nanoGPT's
-`model_args` pattern) and the planner never needs the trainer. Nothing is pickled: RNG states
-are stored as tensors and lists so that the safe loader accepts them.
+method's own config as a dict, so `load_model` rebuilds the network from the checkpoint alone
+(nanoGPT's `model_args` pattern) through the method registry, and the planner never needs the
+trainer. Nothing is pickled: RNG states are stored as tensors and lists so that the safe loader
+accepts them.
+
+`resolve(run, which)` is the one place that turns a run directory into a checkpoint file.
 """
 
 from __future__ import annotations
@@ -16,18 +19,41 @@ from typing import Any
 import numpy as np
 import torch
 
-from ropelab.config import ModelConfig, from_dict, to_dict
+from ropelab.config import to_dict
 from ropelab.models.base import WorldModel
 from ropelab.utils.device import resolve_device
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write
 
 CHECKPOINT_DIR = "checkpoints"
+WHICH = ("best", "last")  # best: lowest test loss so far; last: the newest (resume from it)
 
 
 def checkpoint_path(run_dir: Path, which: str) -> Path:
     """RUN/checkpoints/<which>.pt (which: "last" or "best")."""
     return Path(run_dir) / CHECKPOINT_DIR / f"{which}.pt"
+
+
+def resolve(run: Path, which: str = "best", required: bool = True) -> Path | None:
+    """The checkpoint file of run directory `run` that `which` asks for.
+
+    "best" is best.pt, else last.pt: a run stopped inside its first epoch has had no test pass,
+    so its last state is the best there is. "last" is last.pt only. When there is no such file:
+    UserError (one message, whichever verb asked), or None if not `required`.
+    """
+    if which not in WHICH:
+        raise UserError(f"checkpoint {which!r}: use best or last")
+    run = Path(run)
+    names = WHICH[WHICH.index(which):]
+    for name in names:
+        if checkpoint_path(run, name).is_file():
+            return checkpoint_path(run, name)
+    if not required:
+        return None
+    files = " or ".join(f"{CHECKPOINT_DIR}/{name}.pt" for name in names)
+    missing = "" if run.is_dir() else "; no such directory"
+    raise UserError(f"{run} has no checkpoint ({files}{missing}): train it first with "
+                    "`ropelab train --out RUN`")
 
 
 def rng_state() -> dict[str, Any]:
@@ -77,7 +103,7 @@ def save_checkpoint(path: Path, model: WorldModel, optimizer: torch.optim.Optimi
         "batch_in_epoch": int(batch_in_epoch),
         "rng": rng_state(),
         "method": model.cfg.method,
-        "model_config": to_dict(model.cfg),
+        "model_config": to_dict(model.cfg),  # the method's own config class (registry)
         "best_test_loss": float(best_test_loss),
         "test_loss": float(test_loss),
         "partial_epoch": partial_epoch or {"sums": {}, "n": 0},
@@ -101,15 +127,14 @@ def load_model(run_dir: Path, which: str = "best",
                device: str | torch.device = "cpu") -> WorldModel:
     """Rebuild the trained WorldModel of a run directory, in eval mode, on `device`.
 
-    `which` is "best" (lowest test loss) or "last". The planner uses only this function.
+    `which` is "best" (lowest test loss; the last checkpoint if the run has no best yet) or
+    "last" (`resolve`). The planner uses only this function.
     """
-    from ropelab.models.registry import build_method
+    from ropelab.models.registry import build_method, parse_config
 
-    if which not in ("best", "last"):
-        raise UserError(f"checkpoint {which!r}: use best or last")
-    ckpt = load_checkpoint(checkpoint_path(run_dir, which))
-    cfg = from_dict(ModelConfig, ckpt["model_config"], "model_config")
-    model = build_method(ckpt["method"], cfg)
+    ckpt = load_checkpoint(resolve(run_dir, which))
+    cfg = parse_config({**ckpt["model_config"], "method": ckpt["method"]}, "model_config")
+    model = build_method(cfg.method, cfg)
     model.load_state_dict(ckpt["model"])
     dev = device if isinstance(device, torch.device) else resolve_device(device)
     return model.to(dev).eval()
