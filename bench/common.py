@@ -48,15 +48,9 @@ def command() -> str:
 
 def timeit(fn: Callable[[], object], repeat: int = 5, warmup: int = 1) -> float:
     """Median wall seconds of `fn()` over `repeat` runs after `warmup` runs."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    times.sort()
-    return times[len(times) // 2]
+    from ropelab.utils.timing import median_seconds
+
+    return median_seconds(fn, repeat, warmup)
 
 
 def write_section(name: str, markdown: str) -> None:

@@ -1,5 +1,8 @@
-# The whole study (all five methods, with and without DR) in about an hour on a 2-core CPU,
-# still showing real learning. How the sizes were chosen: see docs/results.md ("Profiles").
+# The whole study (all five methods, with and without DR) within 90 minutes on a 2-core CPU
+# with native bf16 (`ropelab doctor` estimates ~86 min there; an fp32-only CPU takes several
+# times longer), sized so that its tables can answer the paper's questions: three training
+# seeds for the two contrastive methods (Table 3 is ours vs cfm), 30 paired episodes per goal.
+# How the sizes were chosen: docs/results.md ("Profiles").
 data:
   trajectories: 800     # 8,000 transitions per condition
   length: 10
@@ -11,7 +14,9 @@ plan:
   candidates: 100
   actions: 20
 eval:
-  episodes: 10
-  oracle_candidates: 20
+  episodes: 30          # per goal: 150 paired episodes per row and condition
+  oracle_candidates: 20 # the oracle on the same 150 episodes (~5 min per condition)
 study:
   dr: true
+  seeds: [0, 1, 2]
+  single_seed_methods: ["visual_forward", "autoencoder", "planet"]  # one seed each (budget)

@@ -33,7 +33,7 @@ if ! .venv/bin/python -c "import ropelab, torch, mujoco, pytest" 2>/dev/null \
    || [ "$LOCK" -nt "$stamp" ] || [ pyproject.toml -nt "$stamp" ] \
    || [ "${TORCH_SPEC:-}" != "$(cat .venv/.ropelab-torch-spec 2>/dev/null)" ]; then
   echo "setup: installing $LOCK into .venv${TORCH_SPEC:+ (torch from TORCH_SPEC=$TORCH_SPEC)}"
-  pip=(.venv/bin/python -m pip install -q --disable-pip-version-check)
+  pip=(.venv/bin/python -m pip install -qq --disable-pip-version-check)  # -qq: errors only
   if [ -n "${TORCH_SPEC:-}" ]; then
     # The lock without its torch entry (a requirement line and its indented hash lines).
     awk '/^[^ #]/ {skip = ($0 ~ /^torch==/)} !skip' "$LOCK" > .venv/lock-without-torch.txt

@@ -9,8 +9,8 @@ import json
 import pytest
 
 from ropelab.cli import main
-from ropelab.estimate import Calibration, describe, estimate
-from ropelab.study import resolve_profile
+from ropelab.estimate import FITTED, STAGE_OVERHEAD_S, Calibration, describe, estimate
+from ropelab.study import resolve_profile, seed_suffix
 
 
 def _calibration(**changes) -> Calibration:
@@ -25,8 +25,10 @@ def test_one_estimate_per_stage_of_the_study():
     stages = estimate(cfg, _calibration())
     methods, controllers = cfg.study.methods, cfg.study.controllers
     expected = {f"collect/{c}" for c in ("nodr", "dr")}
-    expected |= {f"train/{m}/{c}" for m in methods for c in ("nodr", "dr")}
-    expected |= {f"eval/{x}/{c}" for x in (*methods, *controllers) for c in ("nodr", "dr")}
+    expected |= {f"{kind}/{m}/{c}{seed_suffix(s, '/')}" for kind in ("train", "eval")
+                 for m in methods for s in cfg.study.method_seeds(m) for c in ("nodr", "dr")}
+    expected |= {f"eval/{x}/{c}" for x in controllers for c in ("nodr", "dr")}
+    assert "train/ours/dr/seed2" in expected and "train/planet/dr/seed1" not in expected
     assert set(stages) == expected
     assert all(s > 0 for s in stages.values())
 
@@ -38,7 +40,8 @@ def test_training_time_scales_with_the_step_time():
     # train stages = steps x step time + a constant per stage: twice the step, twice the
     # variable part (the constant cancels in the difference); 1e-9 s is float rounding
     for key in ("train/ours/nodr",):
-        assert slow[key] - fast[key] == pytest.approx(fast[key] - 3.0, rel=1e-9)
+        constant = STAGE_OVERHEAD_S * FITTED["train"]
+        assert slow[key] - fast[key] == pytest.approx(fast[key] - constant, rel=1e-9)
     assert slow["collect/nodr"] == pytest.approx(fast["collect/nodr"], rel=1e-12)
     # cfm is scaled from ours by its measured ratio (fp32 here)
     assert fast["train/cfm/nodr"] != pytest.approx(fast["train/ours/nodr"], rel=1e-3)

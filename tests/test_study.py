@@ -70,3 +70,35 @@ def test_table_rows_come_from_the_methods_run():
     table3 = list(paper_numbers(TABLES["table3"][1]))
     assert table_rows(kinds, table3, in_paper, ["mine"], False) == ["cfm", "ours", "mine",
                                                                     "other"]
+
+
+# Two training seeds of one method against noop and the oracle: the seeded tables.
+SEEDED = ["study.methods=[cfm]", "study.controllers=[noop,oracle]", "study.dr=false",
+          "study.seeds=[0,1]", "eval.goals=[90,random]", "eval.workers=1", "data.workers=1"]
+
+
+@pytest.fixture(scope="module")
+def seeded_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("seeded")
+    reproduce("smoke", out, SEEDED)
+    return out
+
+
+def test_each_seed_is_a_stage_and_a_run(seeded_study):
+    stages = json.loads((seeded_study / "stages.json").read_text())
+    assert {"train/cfm/nodr", "train/cfm/nodr/seed1", "eval/cfm/nodr",
+            "eval/cfm/nodr/seed1"} <= set(stages)
+    seeds = sorted(json.loads((run / "run.json").read_text())["seeds"]["train"]
+                   for run in (seeded_study / "runs").glob("cfm*"))
+    assert seeds == [0, 1]
+
+
+def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
+    md = (seeded_study / "report.md").read_text()
+    # the smoke profile shortens every method's sequence_length: the row says so
+    assert "`cfm`: 2 training seeds (0, 1); settings: sequence_length=3" in md
+    assert "two-level bootstrap over training seeds and episodes" in md
+    assert "Per-seed means of the final error over all episodes (m): `cfm` " in md
+    assert "Gap closure G = (noop − row) / (noop − oracle)" in md
+    assert "| G | 90° | random | all |" in md and "| cfm − noop |" in md
+    assert "| cfm − oracle |" in md

@@ -178,6 +178,12 @@ class StudyConfig:
     controllers: tuple[str, ...] = ("random", "noop", "oracle")  # reference controllers
     dr: bool = True  # Table 2: also collect a DR data set, train on it, evaluate under DR
     figure_goal: str = FIGURE5_GOAL  # the goal of the report's Figure-5 grid
+    seeds: tuple[int, ...] = (0,)  # training seeds of every method (train.seed is overridden)
+    single_seed_methods: tuple[str, ...] = ()  # methods trained with seeds[0] only (budget)
+
+    def method_seeds(self, method: str) -> tuple[int, ...]:
+        """The training seeds `method` runs with in the study."""
+        return self.seeds[:1] if method in self.single_seed_methods else self.seeds
 
 
 @dataclass

@@ -19,13 +19,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import statistics
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ropelab.config import Config, PlanConfig, SimConfig
+from ropelab.utils.timing import median_seconds
 
 # Step and planning cost of each method relative to `ours` (train step at batch 128, planning
 # one action at K = 100), per autocast precision. Measured with
@@ -40,6 +39,12 @@ METHOD_RATIOS: dict[str, dict[str, tuple[float, float]]] = {
 PARALLEL_EFFICIENCY = 0.85  # 2 collection workers ran 1.71x one (docs/benchmarks.md)
 VALIDATION_COST = 0.35  # a forward-only batch costs about this fraction of a training step
 STAGE_OVERHEAD_S = 3.0  # process start-up, model load, figures and files per stage
+# Measured / modelled seconds per kind of stage, fitted on one measured study (the bf16 demo of
+# 2026-12-16 on the 2-core Xeon: collect 64 s vs 42 modelled, train 162 vs 138, eval 168 vs
+# 138): what the unit costs miss (collection's re-drawn unstable resets, checksums and fsyncs;
+# the trainer's data loading and checkpoints; the workers' start-up and model loading). The fp32
+# demo, not used for the fit, is the check (docs/benchmarks.md, "Estimates").
+FITTED = {"collect": 1.5, "train": 1.15, "eval": 1.2}
 
 
 @dataclass
@@ -63,17 +68,6 @@ class Calibration:
         return self.train_step_s["ours"] * train_ratio, self.plan_action_s["ours"] * plan_ratio
 
 
-def _median_time(fn, repeat: int, warmup: int = 1) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def _calibrate_physics(sim: SimConfig) -> tuple[float, float, float]:
     from ropelab.plan.samplers import sample_candidates
     from ropelab.sim.world import RopeWorld
@@ -81,11 +75,11 @@ def _calibrate_physics(sim: SimConfig) -> tuple[float, float, float]:
     rng = np.random.default_rng(0)
     world = RopeWorld(sim)
     try:
-        reset_s = _median_time(lambda: world.reset(rng), repeat=2)
+        reset_s = median_seconds(lambda: world.reset(rng), repeat=2)
         image = world.render()
         actions = iter(sample_candidates(image, rng, 16))
-        action_s = _median_time(lambda: world.step(next(actions)), repeat=5)
-        render_s = _median_time(world.render, repeat=10)
+        action_s = median_seconds(lambda: world.step(next(actions)), repeat=5)
+        render_s = median_seconds(world.render, repeat=10)
     finally:
         world.close()
     return reset_s, action_s, render_s
@@ -128,13 +122,13 @@ def _calibrate_method(method: str, batch_size: int, precision: str,
         forward_backward(loss_fn, batch, model, opt, 1e-4, TrainConfig.grad_clip, device, dtype)
         opt.step()
 
-    train_s = _median_time(step, repeat=3)
+    train_s = median_seconds(step, repeat=3)
     planner = MPCPlanner(model, PlanConfig(candidates=candidates, precision=precision), device)
     image = batch["obs"][0, 0] if model.data_kind == "sequence" else batch["obs"][0]
     image = image.numpy()
     planner.set_goal(image)
     rng = np.random.default_rng(0)
-    plan_s = _median_time(lambda: planner.act(image, rng), repeat=3)
+    plan_s = median_seconds(lambda: planner.act(image, rng), repeat=3)
     return train_s, plan_s, str(dtype).removeprefix("torch.")
 
 
@@ -158,6 +152,8 @@ def _speedup(workers: int, cores: int, jobs: int) -> float:
 
 def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
     """Seconds per stage of `cfg`'s study (the keys of stages.json) on the calibrated machine."""
+    from ropelab.study import seed_suffix
+
     d, t, p, e = cfg.data, cfg.train, cfg.plan, cfg.eval
     test = d.test_trajectories or max(1, d.trajectories // 10)
     trajectories = d.trajectories + test
@@ -186,12 +182,15 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
                                                + STAGE_OVERHEAD_S)
         for m in cfg.study.methods:
             step_s, plan_s = cal.method_cost(m)
-            stages[f"train/{m}/{condition}"] = (t.epochs * (steps_per_epoch + validation)
-                                                * step_s * scale + STAGE_OVERHEAD_S)
-            stages[f"eval/{m}/{condition}"] = (episodes * p.actions * (executed + plan_s)
-                                               / _speedup(e.workers, cal.cores, episodes)
-                                               + STAGE_OVERHEAD_S)
-    return stages
+            for seed in cfg.study.method_seeds(m):
+                suffix = seed_suffix(seed, "/")
+                stages[f"train/{m}/{condition}{suffix}"] = (
+                    t.epochs * (steps_per_epoch + validation) * step_s * scale
+                    + STAGE_OVERHEAD_S)
+                stages[f"eval/{m}/{condition}{suffix}"] = (
+                    episodes * p.actions * (executed + plan_s)
+                    / _speedup(e.workers, cal.cores, episodes) + STAGE_OVERHEAD_S)
+    return {name: s * FITTED[name.split("/")[0]] for name, s in stages.items()}
 
 
 def describe(stages: dict[str, float], done: set[str] = frozenset()) -> str:

@@ -50,6 +50,12 @@ def machine_line() -> str:
     return f"{cpu}, {os.cpu_count()} cores"
 
 
+def seed_suffix(seed: int, sep: str) -> str:
+    """"" for training seed 0 (stage and directory names as in a one-seed study), else
+    `sep` + "seed<N>"."""
+    return f"{sep}seed{seed}" if seed else ""
+
+
 class Study:
     """Runs and records the stages of one study directory."""
 
@@ -103,27 +109,30 @@ class Study:
         return self.stage(f"collect/{condition}", path,
                           lambda resume: collect(cfg, path, resume=resume))
 
-    def train(self, method: str, condition: str, data: Path) -> Path:
-        """Train `method` on the condition's data set."""
+    def train(self, method: str, condition: str, data: Path, seed: int = 0) -> Path:
+        """Train `method` with training seed `seed` on the condition's data set."""
         from ropelab.train.loop import train
 
-        cfg = dataclasses.replace(self.data_cfg(condition), model=self.cfg.method_config(method))
+        cfg = dataclasses.replace(self.data_cfg(condition), model=self.cfg.method_config(method),
+                                  train=dataclasses.replace(self.cfg.train, seed=seed))
         key = config_hash(cfg.model, cfg.train, data.name)
-        path = self.out / "runs" / f"{method}-{condition}-{key}"
-        return self.stage(f"train/{method}/{condition}", path,
+        path = self.out / "runs" / f"{method}{seed_suffix(seed, '-')}-{condition}-{key}"
+        return self.stage(f"train/{method}/{condition}{seed_suffix(seed, '/')}", path,
                           lambda resume: train(cfg, data, path, resume=resume,
                                                allow_sim_mismatch=self.allow_sim_mismatch))
 
     def evaluate(self, name: str, condition: str, data: Path, run: Path | None = None,
-                 controller: str | None = None, episodes: Path | None = None) -> Path:
-        """Evaluate a run or controller on the condition's paired episodes."""
+                 controller: str | None = None, episodes: Path | None = None,
+                 seed: int = 0) -> Path:
+        """Evaluate a run (of training seed `seed`) or a controller on the condition's paired
+        episodes."""
         from ropelab.eval.evaluate import evaluate
 
         cfg = dataclasses.replace(self.cfg, eval=dataclasses.replace(self.cfg.eval,
                                                                      dr=condition == "dr"))
         key = config_hash(cfg.eval, cfg.plan, data.name, run.name if run else controller)
-        path = self.out / "results" / condition / f"{name}-{key}"
-        return self.stage(f"eval/{name}/{condition}", path,
+        path = self.out / "results" / condition / f"{name}{seed_suffix(seed, '-')}-{key}"
+        return self.stage(f"eval/{name}/{condition}{seed_suffix(seed, '/')}", path,
                           lambda resume: evaluate(cfg, data, path, run=run,
                                                   controller=controller, episodes_file=episodes,
                                                   allow_sim_mismatch=self.allow_sim_mismatch))
@@ -139,7 +148,8 @@ class Study:
         conditions = CONDITIONS if self.cfg.study.dr else CONDITIONS[:1]
         for condition in conditions:
             data = self.collect(condition)
-            runs = {m: self.train(m, condition, data) for m in self.cfg.study.methods}
+            runs = {(m, s): self.train(m, condition, data, s) for m in self.cfg.study.methods
+                    for s in self.cfg.study.method_seeds(m)}
             # The first evaluation (a cheap controller) writes the episode list; every other
             # method and controller reuses that exact file: a paired comparison.
             first, *rest = (["noop"] + [c for c in self.cfg.study.controllers if c != "noop"])
@@ -147,8 +157,8 @@ class Study:
             episodes = first_dir / "episodes.json"
             for c in rest:
                 self.evaluate(c, condition, data, controller=c, episodes=episodes)
-            for m, run in runs.items():
-                self.evaluate(m, condition, data, run=run, episodes=episodes)
+            for (m, s), run in runs.items():
+                self.evaluate(m, condition, data, run=run, episodes=episodes, seed=s)
         return write_report(self.out)
 
 

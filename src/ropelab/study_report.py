@@ -12,12 +12,14 @@ import base64
 import html
 import re
 import shutil
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
-from ropelab.config import PROFILE_DIR
+from ropelab.config import PROFILE_DIR, to_dict
 from ropelab.data.storage import MANIFEST
 from ropelab.eval.tables import goal_label
 from ropelab.plan.controllers import CONTROLLERS
@@ -61,70 +63,144 @@ def table_rows(kinds: dict[str, str], paper_rows: list[str], in_paper: set[str],
     return rows
 
 
-def _results_dirs(study: Path, condition: str) -> tuple[dict[str, Path], dict[str, str]]:
-    """label -> results dir, and label -> kind ("model" or "controller"), of one condition."""
-    dirs: dict[str, Path] = {}
-    kinds: dict[str, str] = {}
+@dataclass
+class Row:
+    """The evaluations behind one table row: one per training seed (a controller has one)."""
+
+    kind: str  # "model" or "controller"
+    results: list[dict[str, Any]] = field(default_factory=list)  # results.json, by seed
+    dirs: list[Path] = field(default_factory=list)
+
+    def seeds(self) -> list[int]:
+        return [r.get("train_seed") or 0 for r in self.results]
+
+    def errors(self, goal: str, ids: list[str]) -> np.ndarray:
+        """Final geom errors [seed, episode] of a model (or [episode] of a controller), in the
+        order of `ids`."""
+        rows = []
+        for r in self.results:
+            by_id = {e["id"]: e["final_error"] for e in r["episodes"] if e["goal"] == goal}
+            rows.append([by_id[i] for i in ids])
+        return np.asarray(rows[0] if self.kind == "controller" else rows, dtype=float)
+
+
+def _results_rows(study: Path, condition: str) -> dict[str, Row]:
+    """label -> Row of one condition, its seeds in increasing order."""
+    rows: dict[str, Row] = {}
     base = study / "results" / condition
     for path in sorted(base.glob("*/results.json")) if base.is_dir() else []:
         results = read_json(path)
-        dirs[results["label"]], kinds[results["label"]] = path.parent, results["kind"]
-    return dirs, kinds
+        row = rows.setdefault(results["label"], Row(results["kind"]))
+        row.results.append(results)
+        row.dirs.append(path.parent)
+    for row in rows.values():
+        order = np.argsort(row.seeds(), kind="stable")
+        row.results = [row.results[i] for i in order]
+        row.dirs = [row.dirs[i] for i in order]
+    return rows
+
+
+def _episode_ids(rows: dict[str, Row]) -> dict[str, list[str]]:
+    """goal -> episode ids of the table's (one, shared) episode list; UserError otherwise."""
+    digests = {r["episodes_digest"] for row in rows.values() for r in row.results}
+    if len(digests) > 1:
+        raise UserError(f"the results of one table ran on {len(digests)} different episode "
+                        "lists; rerun them with the same --episodes-file")
+    ids: dict[str, list[str]] = {}
+    for e in next(iter(rows.values())).results[0]["episodes"]:
+        ids.setdefault(e["goal"], []).append(e["id"])
+    return ids
+
+
+def settings_line(label: str, row: Row) -> str:
+    """"ours: 3 seeds (0, 1, 2); settings: the paper's" or the fields that differ."""
+    from ropelab.models.registry import default_config
+
+    seeds = row.seeds()
+    text = f"`{label}`: {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} " \
+           f"({', '.join(map(str, seeds))})"
+    config = row.results[0].get("method_config")
+    if config:
+        defaults = to_dict(default_config(label))
+        changed = [f"{k}={v}" for k, v in config.items() if k in defaults and defaults[k] != v]
+        text += "; settings: " + (", ".join(changed) if changed else "the method's defaults")
+    return text
 
 
 def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) -> list[str]:
+    from ropelab.eval import stats
     from ropelab.eval.report import compare
     from ropelab.eval.tables import markdown_table, paired_table
 
     condition, paper_file, title, full = TABLES[table]
-    found, kinds = _results_dirs(study, condition)
+    found = _results_rows(study, condition)
     paper = paper_numbers(paper_file)
     in_paper = {m for _, f, _, _ in TABLES.values() for m in paper_numbers(f)}
-    rows = table_rows(kinds, list(paper), in_paper, list(cfg["study"]["methods"]), full)
-    if not rows:
+    kinds = {label: row.kind for label, row in found.items()}
+    labels = table_rows(kinds, list(paper), in_paper, list(cfg["study"]["methods"]), full)
+    if not labels:
         return []
-    cmp = compare({label: found[label] for label in rows})
-    methods = [r for r in rows if kinds[r] == "model"]
+    rows = {label: found[label] for label in labels}
+    ids = _episode_ids(rows)
+    goals = [g for g in PAPER_GOALS if g in ids]
+    errors = {label: {g: row.errors(g, ids[g]) for g in goals} for label, row in rows.items()}
+    methods = [label for label in labels if kinds[label] == "model"]
     paper = {m: paper.get(m, {}) for m in methods}  # a method the paper lacks: "—"
-    parts = [f"## {title}\n", markdown_table(cmp.summaries(), paper=paper)]
-    pairs = [(m, ref) for ref in ("noop", "oracle") if ref in cmp.results for m in methods]
-    if "ours" in cmp.results and "cfm" in cmp.results:
+    summaries = {label: {g: stats.nested_summary(e) for g, e in per_goal.items()}
+                 for label, per_goal in errors.items()}
+    parts = [f"## {title}\n", markdown_table(summaries, paper=paper)]
+    parts.append("Rows: " + "; ".join(settings_line(m, rows[m]) for m in methods) + ".\n")
+    spread = []
+    for m in methods:
+        if len(rows[m].results) > 1:
+            pooled = np.concatenate([errors[m][g] for g in goals], axis=-1)
+            means = stats.nested_summary(pooled).seed_means
+            spread.append(f"`{m}` " + ", ".join(f"{x:.2f}" for x in means))
+    if spread:
+        parts.append("Per-seed means of the final error over all episodes (m): "
+                     + "; ".join(spread) + ".\n")
+    if "noop" in errors and "oracle" in errors:
+        gaps = {label: stats.by_goal(stats.gap_closure, errors[label], errors["noop"],
+                                     errors["oracle"], goals=goals)
+                for label in methods + [c for c in labels if c == "random"]}
+        n = ", ".join(f"{goal_label(g)} {len(ids[g])}" for g in goals)
+        parts += ["\nGap closure G = (noop − row) / (noop − oracle): the share of the gap "
+                  "between doing nothing and the greedy one-step oracle that the row closes "
+                  "(1 = as good as the oracle, 0 = no better than noop, < 0 worse), a ratio of "
+                  "mean errors per goal and over all episodes pooled (*all*), mean ± 95% "
+                  "two-level bootstrap interval; **bold**: the interval excludes 0. "
+                  f"Normalised by the oracle on the same episodes ({n}).\n",
+                  paired_table(gaps, goals=PAPER_GOALS + (stats.POOLED,), header="G")]
+    pairs = [(m, ref) for ref in ("noop", "oracle") if ref in errors for m in methods]
+    if "ours" in errors and "cfm" in errors:
         pairs.append(("ours", "cfm"))
-    diffs = {f"{a} − {b}": paired_differences(cmp, a, b) for a, b in pairs}
+    diffs = {f"{a} − {b}": stats.by_goal(stats.nested_difference, errors[a], errors[b],
+                                         goals=goals) for a, b in pairs}
     if diffs:
-        parts += ["\nPaired differences of the final geom error on the same episodes (row minus "
-                  "reference; negative = the row ends closer to the goal), mean ± 95% CI; "
-                  "**bold**: the interval excludes 0; *all*: every episode of every goal pooled."
+        parts += ["\nPaired differences of the final geom error on the same episodes (row "
+                  "minus reference; negative = the row ends closer to the goal), mean ± 95% "
+                  "two-level bootstrap interval (training seeds of each method drawn "
+                  "independently, episodes drawn once for both: docs/evaluation.md); "
+                  "**bold**: the interval excludes 0; *all*: every episode of every goal "
+                  "pooled."
                   + (" `− noop`: does the model beat doing nothing? `− oracle`: how far is it "
                      "from the greedy one-step bound?" if full else "") + "\n",
-                  paired_table(diffs, goals=PAPER_GOALS + ("all",))]
+                  paired_table(diffs, goals=PAPER_GOALS + (stats.POOLED,))]
     if full:
         from ropelab.eval.report import write_comparison
 
         goal = cfg["study"]["figure_goal"]
         out = figures / table
+        # the curves and Figure 5 show one model per method: its first training seed
+        cmp = compare({label: row.dirs[0] for label, row in rows.items()})
         write_comparison(cmp, out, paper=paper, title=title, figure_goal=goal)
         parts.append(f"\n![geom error vs action]({out.relative_to(study)}/curves.png)\n")
         if (out / "figure5.png").is_file():
             parts.append(f"\n*Figure 5 ({condition}): every method toward the "
-                         f"{goal_label(goal)} goal, a frame every 4 actions (rows: methods; last "
-                         f"column: the goal).*\n\n"
+                         f"{goal_label(goal)} goal, a frame every 4 actions (rows: methods, "
+                         "first training seed; last column: the goal).*\n\n"
                          f"![Figure 5]({out.relative_to(study)}/figure5.png)\n")
     return parts
-
-
-def paired_differences(cmp: Any, a: str, b: str) -> dict[str, Any]:
-    """goal (and "all", pooled) -> paired Summary of a's minus b's final geom error."""
-    from ropelab.eval.stats import paired_difference, pooled_paired_difference
-
-    errors = {goal: (cmp.final_errors(a, goal), cmp.final_errors(b, goal))
-              for goal in PAPER_GOALS}
-    errors = {goal: (ea, eb) for goal, (ea, eb) in errors.items() if ea and eb}
-    out = {goal: paired_difference(ea, eb) for goal, (ea, eb) in errors.items()}
-    if errors:
-        out["all"] = pooled_paired_difference({g: e[0] for g, e in errors.items()},
-                                              {g: e[1] for g, e in errors.items()})
-    return out
 
 
 def _stages_section(study: Path) -> list[str]:

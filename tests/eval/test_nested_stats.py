@@ -46,14 +46,15 @@ def test_three_seeds_by_150_episodes_is_fast():
     assert time.perf_counter() - t0 < 1.0  # measured ~8 ms on the 2-core test machine
 
 
-@pytest.mark.parametrize("episodes", [30, 150])
+@pytest.mark.parametrize("episodes", [10, 30, 150])
 def test_one_seed_is_an_episode_bootstrap_close_to_the_t_interval(episodes):
     x = np.random.default_rng(episodes).normal(1.0, 0.5, episodes)
     s, t = nested_summary(x), summarize(x)
     assert s.n_seeds == 1 and s.mean == pytest.approx(t.mean, abs=EXACT)
-    # Expected ratio (z / t_{E-1}) sqrt((E-1)/E): 0.94 at E = 30, 0.99 at E = 150; plus ~3%
-    # Monte Carlo error of the endpoints at 2000 resamples: 15% is a safe bound.
-    assert s.half_width == pytest.approx(t.ci95, rel=0.15)
+    # The expansion undoes the plain percentile interval's (z / t_{E-1}) sqrt((E-1)/E)
+    # (0.82 at E = 10); what is left is the ~3% Monte Carlo error of the endpoints at 2000
+    # resamples and the skew of the sample: 8% is about 2.5 of those standard errors.
+    assert s.half_width == pytest.approx(t.ci95, rel=0.08)
     row = nested_summary(x[None, :])  # a 1-D controller result is one row
     assert (row.low, row.high) == pytest.approx((s.low, s.high), abs=EXACT)
 

@@ -54,21 +54,26 @@ def _check_who(run: Path | None, controller: str | None) -> None:
 
 
 def run_facts(run: Path) -> dict[str, Any]:
-    """Method name and whether the run was trained on a DR data set (None if unknown).
+    """Method name and settings, training seed, and whether the run was trained on a DR data
+    set (None if unknown).
 
-    The method comes from the checkpoint; DR from the manifest of the data set that run.json's
-    `data_dir` names (`config.data.dr`), when that data set is still readable.
+    The method and its settings come from the checkpoint, the seed from run.json; DR from the
+    manifest of the data set that run.json's `data_dir` names (`config.data.dr`), when that data
+    set is still readable.
     """
     path = resolve(run)
-    method = load_checkpoint(path)["method"]
+    ckpt = load_checkpoint(path)
+    method = ckpt["method"]
     dr = None
     run_json = Path(run) / "run.json"
-    data_dir = read_json(run_json).get("data_dir") if run_json.is_file() else None
+    run_info = read_json(run_json) if run_json.is_file() else {}
+    data_dir = run_info.get("data_dir")
     manifest = Path(data_dir) / MANIFEST if data_dir else None
     if manifest is not None and manifest.is_file():
         dr = bool(read_json(manifest)["config"]["data"]["dr"])
     return {"method": method, "checkpoint": path.stem, "trained_with_dr": dr,
-            "data_dir": data_dir}
+            "data_dir": data_dir, "train_seed": run_info.get("seeds", {}).get("train"),
+            "method_config": ckpt.get("model_config")}
 
 
 def summarize_records(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -153,7 +158,8 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
         records = rollout(Path(run).resolve(), eset, cfg.plan, cfg.eval, device=cfg.train.device,
                           keep_frames=keep, progress=progress)
     else:
-        facts = {"method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None}
+        facts = {"method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None,
+                 "train_seed": None, "method_config": None}
         label = controller
         if controller == "oracle":
             cache = (Path(episodes_file).parent if episodes_file else out) / "oracle_cache"
@@ -187,6 +193,7 @@ def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[
         "method": facts["method"], "controller": controller,
         "run": str(Path(run).resolve()) if run is not None else None,
         "checkpoint": facts["checkpoint"],
+        "train_seed": facts["train_seed"], "method_config": facts["method_config"],
         "episodes_digest": eset.digest, "episodes_file": str((out / "episodes.json").resolve()),
         "dr": {"episodes_under_dr": episodes_dr, "model_trained_with_dr": facts["trained_with_dr"],
                "test_split_dr": eset.meta.get("test_split_dr")},

@@ -211,6 +211,14 @@ def _interval(mean: float, replicates: np.ndarray, n_seeds: int, n_seeds_ref: in
         return NestedSummary(mean, nan, nan, n_seeds, n_episodes, seed_means, n_seeds_ref,
                              n_resamples, reason or "fewer than 2 episodes: no interval")
     low, high = _percentile_interval(replicates)
+    # Hesterberg's expanded percentile interval ("What teachers should know about the
+    # bootstrap", 2015): the percentile interval is too narrow in small samples by about
+    # z / t_{E-1} * sqrt((E-1)/E) (18% at E = 10 episodes, 1% at E = 150); widening both sides
+    # about the mean by the inverse makes one seed's interval match the t interval it replaces.
+    # (Infinite endpoints of an unbounded ratio stay infinite.)
+    widen = t975(n_episodes - 1) / Z975 * math.sqrt(n_episodes / (n_episodes - 1))
+    with np.errstate(invalid="ignore"):
+        low, high = mean - widen * (mean - low), mean + widen * (high - mean)
     return NestedSummary(mean, low, high, n_seeds, n_episodes, seed_means, n_seeds_ref,
                          n_resamples, reason)
 
@@ -232,8 +240,8 @@ def nested_summary(values: ArrayLike, *, strata: ArrayLike | None = None,
     design's fixed number of episodes per goal.
 
     With one seed (or a 1-D controller result) this is the percentile bootstrap over
-    episodes: its half-width is about z_0.975 sd_ddof0 / sqrt(E), against t's
-    t_{0.975,E-1} sd_ddof1 / sqrt(E); narrower by 1% at E = 150, by 9% at E = 20.
+    episodes, expanded by t_{0.975,E-1} / z_0.975 * sqrt(E / (E-1)) (`_interval`), which makes
+    it the t interval up to Monte Carlo error.
     With few seeds the seed draw sees (S-1)/S of the seed variance and no t-quantile, so when
     seeds dominate the variance the interval undercovers (docs/evaluation.md has the numbers).
     Deterministic given `bootstrap_seed`; 2000 resamples of 3 x 150 values take a few milliseconds.

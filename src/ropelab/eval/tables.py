@@ -55,7 +55,7 @@ def _excludes_zero(s: Summary | NestedSummary | None) -> bool:
     return s is not None and not math.isnan(s.low) and (s.low > 0 or s.high < 0)
 
 
-def markdown_table(rows: Mapping[str, Mapping[str, Summary]],
+def markdown_table(rows: Mapping[str, Mapping[str, Summary | NestedSummary]],
                    paper: Mapping[str, Mapping[str, float]] | None = None,
                    goals: Sequence[str] = PAPER_GOALS, digits: int = 2,
                    show_n: bool = True) -> str:
@@ -79,9 +79,14 @@ def markdown_table(rows: Mapping[str, Mapping[str, Summary]],
     text = "\n".join(lines) + "\n"
     if show_n and rows:
         first = next(iter(rows.values()))
-        counts = ", ".join(f"{goal_label(g)} {first[g].n}" for g in goals if g in first)
+        nested = any(isinstance(s, NestedSummary) for s in first.values())
+        counts = ", ".join(f"{goal_label(g)} "
+                           f"{first[g].n_episodes if nested else first[g].n}"
+                           for g in goals if g in first)
+        interval = ("two-level bootstrap over training seeds and episodes, the mean of "
+                    "per-seed means" if nested else "t")
         text += f"\nGeom error after the last action (lower is better), mean ± 95% CI " \
-                f"(t); episodes per goal: {counts}."
+                f"({interval}); episodes per goal: {counts}."
         if paper:
             text += " Parentheses: the paper's value."
         text += "\n"
@@ -89,14 +94,15 @@ def markdown_table(rows: Mapping[str, Mapping[str, Summary]],
 
 
 def paired_table(diffs: Mapping[str, Mapping[str, Summary | NestedSummary]],
-                 goals: Sequence[str] = PAPER_GOALS, digits: int = 2) -> str:
+                 goals: Sequence[str] = PAPER_GOALS, digits: int = 2,
+                 header: str = "difference") -> str:
     """Paired differences (label "A − B" -> goal -> Summary) with a verdict per cell.
 
     A cell is bold when its 95% interval excludes 0 (the difference is resolved on these
     episodes).
     """
-    header = "| difference | " + " | ".join(goal_label(g) for g in goals) + " |"
-    lines = [header, "|---|" + "---|" * len(goals)]
+    lines = [f"| {header} | " + " | ".join(goal_label(g) for g in goals) + " |",
+             "|---|" + "---|" * len(goals)]
     for label, per_goal in diffs.items():
         cells = []
         for g in goals:
