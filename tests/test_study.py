@@ -100,5 +100,5 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     assert "two-level bootstrap over training seeds and episodes" in md
     assert "Per-seed means of the final error over all episodes (m): `cfm` " in md
     assert "Gap closure G = (noop − row) / (noop − oracle)" in md
-    assert "| G | 90° | random | all |" in md and "| cfm − noop |" in md
+    assert "| G | 90° | 0° | 135° | 45° | random | all |" in md and "| cfm − noop |" in md
     assert "| cfm − oracle |" in md
