@@ -51,6 +51,7 @@ def test_describe_skips_finished_stages():
     stages = {"collect/nodr": 60.0, "train/ours/nodr": 240.0, "eval/noop/nodr": 60.0}
     assert describe(stages).startswith("about 6 min")
     assert "1 stage(s) already done" in describe(stages, {"collect/nodr"})
+    assert describe(stages, set(stages)).startswith("nothing left to run")
 
 
 def test_doctor_prints_bf16_and_estimates(capsys):

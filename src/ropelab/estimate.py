@@ -196,6 +196,8 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
 def describe(stages: dict[str, float], done: set[str] = frozenset()) -> str:
     """One line: the total still to run and its split into collect / train / eval."""
     todo = {k: v for k, v in stages.items() if k not in done}
+    if not todo:
+        return f"nothing left to run (all {len(stages)} stages done)"
     parts = {kind: sum(v for k, v in todo.items() if k.startswith(kind))
              for kind in ("collect", "train", "eval")}
     total = sum(todo.values())
