@@ -47,7 +47,7 @@ def test_flags_override_set_override_config():
                                       "--lr", "0.25"])
     cfg = config_from_args(args)
     assert cfg.train.epochs == 7  # --set beats the profile
-    assert cfg.train.lr == 0.25  # the flag beats --set
+    assert cfg.train.lr == 0.25  # the flag beats --set (a parsed literal, not a computed float)
     assert cfg.train.batch_size == 8  # from the smoke profile
 
 
