@@ -74,7 +74,9 @@ def test_table_rows_come_from_the_methods_run():
 
 # Two training seeds of one method against noop and the oracle: the seeded tables.
 SEEDED = ["study.methods=[cfm]", "study.controllers=[noop,oracle]", "study.dr=false",
-          "study.seeds=[0,1]", "eval.goals=[90,random]", "eval.workers=1", "data.workers=1"]
+          "study.seeds=[0,1]", "eval.goals=[90,random]", "eval.workers=1", "data.workers=1",
+          'study.variants={"cfm cem h2": [model.method=cfm, plan.horizon=2, plan.optimizer=cem,'
+          ' plan.cem_elites=2]}', "study.single_seed_methods=[cfm cem h2]"]
 
 
 @pytest.fixture(scope="module")
@@ -93,6 +95,16 @@ def test_each_seed_is_a_stage_and_a_run(seeded_study):
     assert seeds == [0, 1]
 
 
+def test_a_plan_only_variant_reuses_the_run_and_gets_a_row(seeded_study):
+    stages = json.loads((seeded_study / "stages.json").read_text())
+    assert "eval/cfm cem h2/nodr" in stages and "eval/cfm cem h2/nodr/seed1" not in stages
+    assert "train/cfm cem h2/nodr" not in stages  # the same run as train/cfm/nodr
+    assert len(list((seeded_study / "runs").glob("cfm*"))) == 2  # seeds 0 and 1 only
+    md = (seeded_study / "report.md").read_text()
+    assert "| cfm cem h2 | " in md and "| G | " in md
+    assert "variant: model.method=cfm, plan.horizon=2, plan.optimizer=cem" in md
+
+
 def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     md = (seeded_study / "report.md").read_text()
     # the smoke profile shortens every method's sequence_length: the row says so
@@ -102,3 +114,17 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     assert "Gap closure G = (noop − row) / (noop − oracle)" in md
     assert "| G | 90° | 0° | 135° | 45° | random | all |" in md and "| cfm − noop |" in md
     assert "| cfm − oracle |" in md
+
+
+@pytest.mark.parametrize("variants, message", [
+    ('{"x": [plan.horizon=2]}', "model.method=NAME"),
+    ('{"cfm": [model.method=cfm]}', "already a method"),
+    ('{"x": [model.method=nope]}', "unknown method"),
+])
+def test_bad_variants_are_one_clear_error(tmp_path, variants, message):
+    from ropelab.study import Study, resolve_profile
+    from ropelab.utils.errors import UserError
+
+    cfg = resolve_profile("smoke", ["study.methods=[cfm]", f"study.variants={variants}"])
+    with pytest.raises(UserError, match=message):
+        Study(cfg, tmp_path).variants()

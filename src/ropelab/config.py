@@ -179,7 +179,12 @@ class StudyConfig:
     dr: bool = True  # Table 2: also collect a DR data set, train on it, evaluate under DR
     figure_goal: str = FIGURE5_GOAL  # the goal of the report's Figure-5 grid
     seeds: tuple[int, ...] = (0,)  # training seeds of every method (train.seed is overridden)
-    single_seed_methods: tuple[str, ...] = ()  # methods trained with seeds[0] only (budget)
+    single_seed_methods: tuple[str, ...] = ()  # methods (or variants) trained with seeds[0] only
+    # Extra rows beyond the paper's: label -> `section.field=value` overrides of this config,
+    # one of them model.method=NAME, e.g. {"ours cem h3": ["model.method=ours",
+    # "plan.horizon=3", "plan.optimizer=cem"]}. Trained (a run whose model and training
+    # settings equal another's is reused) and evaluated like a method, on the same episodes.
+    variants: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def method_seeds(self, method: str) -> tuple[int, ...]:
         """The training seeds `method` runs with in the study."""
@@ -236,10 +241,12 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
     origin = getattr(tp, "__origin__", None)
     if tp is MethodConfig:
         return _method_section(value, where)
-    if origin is dict:  # `models:`, method name -> its settings
+    if origin is dict:
         if not isinstance(value, dict):
-            raise UserError(f"config {where}: expected a mapping of method names, got {value!r}")
-        return {str(k): _method_section(v, f"{where}.{k}", str(k)) for k, v in value.items()}
+            raise UserError(f"config {where}: expected a mapping, got {value!r}")
+        if tp.__args__[1] is MethodConfig:  # `models:`, method name -> its settings
+            return {str(k): _method_section(v, f"{where}.{k}", str(k)) for k, v in value.items()}
+        return {str(k): _coerce(tp.__args__[1], v, f"{where}.{k}") for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise UserError(f"config {where}: expected a mapping, got {value!r}")

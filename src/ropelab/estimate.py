@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ropelab.config import Config, PlanConfig, SimConfig
+from ropelab.config import Config, PlanConfig, SimConfig, apply_overrides
 from ropelab.utils.timing import median_seconds
 
 # Step and planning cost of each method relative to `ours` (train step at batch 128, planning
@@ -170,26 +170,39 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
 
     episodes = len(e.goals) * e.episodes
     executed = cal.action_s + cal.render_s
-    per_action = {"noop": executed, "random": executed,
-                  "oracle": executed + e.oracle_candidates * cal.action_s}
+
+    def train_s(step_s: float) -> float:
+        return t.epochs * (steps_per_epoch + validation) * step_s * scale + STAGE_OVERHEAD_S
+
+    def eval_s(per_action: float) -> float:
+        return (episodes * p.actions * per_action / _speedup(e.workers, cal.cores, episodes)
+                + STAGE_OVERHEAD_S)
+
+    controllers = {"noop": executed, "random": executed,
+                   "oracle": executed + e.oracle_candidates * cal.action_s}
+    # rows: (label, method, plan settings, whether it trains a run of its own)
+    rows = [(m, m, p, True) for m in cfg.study.methods]
+    for label, overrides in cfg.study.variants.items():
+        vcfg = apply_overrides(cfg, list(overrides))
+        trains = any(o.split(".", 1)[0] in ("train", "models")
+                     or (o.startswith("model.") and not o.startswith("model.method="))
+                     for o in overrides)
+        rows.append((label, vcfg.model.method, vcfg.plan, trains))
     stages: dict[str, float] = {}
-    conditions = ("nodr", "dr") if cfg.study.dr else ("nodr",)
-    for condition in conditions:
+    for condition in ("nodr", "dr") if cfg.study.dr else ("nodr",):
         stages[f"collect/{condition}"] = collect_s
         for c in ("noop", *[c for c in cfg.study.controllers if c != "noop"]):
-            stages[f"eval/{c}/{condition}"] = (episodes * p.actions * per_action[c]
-                                               / _speedup(e.workers, cal.cores, episodes)
-                                               + STAGE_OVERHEAD_S)
-        for m in cfg.study.methods:
-            step_s, plan_s = cal.method_cost(m)
-            for seed in cfg.study.method_seeds(m):
+            stages[f"eval/{c}/{condition}"] = eval_s(controllers[c])
+        for label, method, plan, trains in rows:
+            step_s, plan_s = cal.method_cost(method)
+            # a horizon-H plan calls the model H times per scoring round, CEM 1 + its rounds
+            plan_s *= plan.horizon * (1 + (plan.cem_iterations if plan.optimizer == "cem"
+                                           and plan.horizon > 1 else 0))
+            for seed in cfg.study.method_seeds(label):
                 suffix = seed_suffix(seed, "/")
-                stages[f"train/{m}/{condition}{suffix}"] = (
-                    t.epochs * (steps_per_epoch + validation) * step_s * scale
-                    + STAGE_OVERHEAD_S)
-                stages[f"eval/{m}/{condition}{suffix}"] = (
-                    episodes * p.actions * (executed + plan_s)
-                    / _speedup(e.workers, cal.cores, episodes) + STAGE_OVERHEAD_S)
+                if trains:
+                    stages[f"train/{label}/{condition}{suffix}"] = train_s(step_s)
+                stages[f"eval/{label}/{condition}{suffix}"] = eval_s(executed + plan_s)
     return {name: s * FITTED[name.split("/")[0]] for name, s in stages.items()}
 
 

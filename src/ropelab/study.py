@@ -69,9 +69,16 @@ class Study:
 
     # ---- bookkeeping ------------------------------------------------------------------
     def stage(self, name: str, path: Path, fn: Callable[[bool], object]) -> Path:
-        """Run `fn(resume)` unless stage `name` (whose output is `path`) is already recorded."""
+        """Run `fn(resume)` unless stage `name` (whose output is `path`) is already recorded,
+        or another recorded stage made the same `path` (a variant that trains exactly as its
+        method does reuses that run)."""
         if name in self.records and path.exists():
             log.info(f"skip {name} (done in {self.records[name]['seconds']:.0f} s)")
+            return path
+        rel = str(path.relative_to(self.out))
+        same = next((n for n, r in self.records.items() if r["path"] == rel), None)
+        if same is not None and path.exists():
+            log.info(f"skip {name}: the same as {same}")
             return path
         resume = path.exists()
         log.info(f"{'resume' if resume else 'run'} {name}")
@@ -109,33 +116,52 @@ class Study:
         return self.stage(f"collect/{condition}", path,
                           lambda resume: collect(cfg, path, resume=resume))
 
-    def train(self, method: str, condition: str, data: Path, seed: int = 0) -> Path:
-        """Train `method` with training seed `seed` on the condition's data set."""
+    def train(self, method: str, condition: str, data: Path, seed: int = 0,
+              base: Config | None = None, label: str | None = None) -> Path:
+        """Train `method` with training seed `seed` on the condition's data set (with the
+        settings of `base`, a variant's config, when given; `label` names its stage)."""
         from ropelab.train.loop import train
 
-        cfg = dataclasses.replace(self.data_cfg(condition), model=self.cfg.method_config(method),
-                                  train=dataclasses.replace(self.cfg.train, seed=seed))
+        base = base or self.cfg
+        cfg = dataclasses.replace(self.data_cfg(condition), model=base.method_config(method),
+                                  train=dataclasses.replace(base.train, seed=seed))
         key = config_hash(cfg.model, cfg.train, data.name)
         path = self.out / "runs" / f"{method}{seed_suffix(seed, '-')}-{condition}-{key}"
-        return self.stage(f"train/{method}/{condition}{seed_suffix(seed, '/')}", path,
+        name = f"train/{label or method}/{condition}{seed_suffix(seed, '/')}"
+        return self.stage(name, path,
                           lambda resume: train(cfg, data, path, resume=resume,
                                                allow_sim_mismatch=self.allow_sim_mismatch))
 
     def evaluate(self, name: str, condition: str, data: Path, run: Path | None = None,
                  controller: str | None = None, episodes: Path | None = None,
-                 seed: int = 0) -> Path:
+                 seed: int = 0, base: Config | None = None) -> Path:
         """Evaluate a run (of training seed `seed`) or a controller on the condition's paired
-        episodes."""
+        episodes, planning with `base`'s plan settings (a variant's) when given."""
         from ropelab.eval.evaluate import evaluate
 
-        cfg = dataclasses.replace(self.cfg, eval=dataclasses.replace(self.cfg.eval,
-                                                                     dr=condition == "dr"))
+        base = base or self.cfg
+        cfg = dataclasses.replace(self.cfg, plan=base.plan, eval=dataclasses.replace(
+            self.cfg.eval, dr=condition == "dr"))
         key = config_hash(cfg.eval, cfg.plan, data.name, run.name if run else controller)
-        path = self.out / "results" / condition / f"{name}{seed_suffix(seed, '-')}-{key}"
+        slug = name.replace(" ", "_")
+        path = self.out / "results" / condition / f"{slug}{seed_suffix(seed, '-')}-{key}"
         return self.stage(f"eval/{name}/{condition}{seed_suffix(seed, '/')}", path,
                           lambda resume: evaluate(cfg, data, path, run=run,
                                                   controller=controller, episodes_file=episodes,
-                                                  allow_sim_mismatch=self.allow_sim_mismatch))
+                                                  allow_sim_mismatch=self.allow_sim_mismatch,
+                                                  label=name))
+
+    def variants(self) -> dict[str, Config]:
+        """label -> the config of each `study.variants` row (UserError for a bad one)."""
+        out = {}
+        for label, overrides in self.cfg.study.variants.items():
+            if label in self.cfg.study.methods or label in self.cfg.study.controllers:
+                raise UserError(f"study.variants: {label!r} is already a method or controller")
+            if not any(o.startswith("model.method=") for o in overrides):
+                raise UserError(f"study.variants.{label}: name its method with model.method=NAME")
+            out[label] = apply_overrides(self.cfg, list(overrides))
+            out[label].method_config(out[label].model.method)
+        return out
 
     def run(self) -> Path:
         """Every stage of the study, then the report."""
@@ -143,6 +169,7 @@ class Study:
 
         for method in self.cfg.study.methods:  # an unknown name fails before any stage runs
             self.cfg.method_config(method)
+        variants = self.variants()
         self.out.mkdir(parents=True, exist_ok=True)
         save_config(self.cfg, self.out / "config.yaml")
         conditions = CONDITIONS if self.cfg.study.dr else CONDITIONS[:1]
@@ -159,6 +186,11 @@ class Study:
                 self.evaluate(c, condition, data, controller=c, episodes=episodes)
             for (m, s), run in runs.items():
                 self.evaluate(m, condition, data, run=run, episodes=episodes, seed=s)
+            for label, vcfg in variants.items():
+                for s in self.cfg.study.method_seeds(label):
+                    run = self.train(vcfg.model.method, condition, data, s, vcfg, label)
+                    self.evaluate(label, condition, data, run=run, episodes=episodes, seed=s,
+                                  base=vcfg)
         return write_report(self.out)
 
 

@@ -112,18 +112,21 @@ def _episode_ids(rows: dict[str, Row]) -> dict[str, list[str]]:
     return ids
 
 
-def settings_line(label: str, row: Row) -> str:
-    """"ours: 3 seeds (0, 1, 2); settings: the paper's" or the fields that differ."""
+def settings_line(label: str, row: Row, variants: dict[str, list[str]]) -> str:
+    """"`ours`: 3 training seeds (0, 1, 2); settings: the method's defaults", or the method
+    fields that differ from its defaults, and a variant's overrides."""
     from ropelab.models.registry import default_config
 
     seeds = row.seeds()
     text = f"`{label}`: {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} " \
            f"({', '.join(map(str, seeds))})"
-    config = row.results[0].get("method_config")
-    if config:
-        defaults = to_dict(default_config(label))
+    config, method = row.results[0].get("method_config"), row.results[0].get("method")
+    if config and method:
+        defaults = to_dict(default_config(method))
         changed = [f"{k}={v}" for k, v in config.items() if k in defaults and defaults[k] != v]
         text += "; settings: " + (", ".join(changed) if changed else "the method's defaults")
+    if label in variants:
+        text += f"; variant: {', '.join(variants[label])}"
     return text
 
 
@@ -149,7 +152,9 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
     summaries = {label: {g: stats.nested_summary(e) for g, e in per_goal.items()}
                  for label, per_goal in errors.items()}
     parts = [f"## {title}\n", markdown_table(summaries, paper=paper)]
-    parts.append("Rows: " + "; ".join(settings_line(m, rows[m]) for m in methods) + ".\n")
+    variants = cfg["study"].get("variants") or {}
+    parts.append("Rows: " + "; ".join(settings_line(m, rows[m], variants) for m in methods)
+                 + ".\n")
     spread = []
     for m in methods:
         if len(rows[m].results) > 1:

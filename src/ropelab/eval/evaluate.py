@@ -136,8 +136,12 @@ def _oracle_records(cfg: Config, eset: EpisodeSet, cache_dir: Path, keep: set[st
 
 def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
              controller: str | None = None, episodes_file: Path | None = None,
-             progress: bool = True, allow_sim_mismatch: bool = False) -> Path:
-    """Evaluate `run` (MPC with its model) or `controller` on paired episodes; returns `out`."""
+             progress: bool = True, allow_sim_mismatch: bool = False,
+             label: str | None = None) -> Path:
+    """Evaluate `run` (MPC with its model) or `controller` on paired episodes; returns `out`.
+
+    `label` names the row in tables (default: the method or controller name); the study
+    passes a variant's label, e.g. "ours cem h3"."""
     _check_who(run, controller)
     storage.check_dataset_simulator(Path(data), allow_sim_mismatch)
     if run is not None:
@@ -154,13 +158,13 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
 
     if run is not None:
         facts = run_facts(Path(run))
-        label = facts["method"]
+        label = label or facts["method"]
         records = rollout(Path(run).resolve(), eset, cfg.plan, cfg.eval, device=cfg.train.device,
                           keep_frames=keep, progress=progress)
     else:
         facts = {"method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None,
                  "train_seed": None, "method_config": None}
-        label = controller
+        label = label or controller
         if controller == "oracle":
             cache = (Path(episodes_file).parent if episodes_file else out) / "oracle_cache"
             records = _oracle_records(cfg, eset, cache, keep, progress)
