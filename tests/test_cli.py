@@ -67,3 +67,10 @@ def test_config_flags_take_their_help_from_the_config_fields(capsys):
         build_parser().parse_args(["train", "--help"])
     out = " ".join(capsys.readouterr().out.split())  # argparse wraps lines
     assert "--epochs EPOCHS train.epochs: passes over the training split (paper: 30)" in out
+
+
+def test_cli_controller_names_are_the_controllers():
+    from ropelab.cli import CONTROLLER_NAMES
+    from ropelab.plan.controllers import CONTROLLERS
+
+    assert tuple(CONTROLLER_NAMES) == CONTROLLERS

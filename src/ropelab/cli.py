@@ -15,6 +15,9 @@ from typing import Any, get_type_hints
 from ropelab.utils.errors import UserError
 
 VERBS = "collect, verify, show, doctor, train, eval, plan, reproduce, report"
+# plan.controllers.CONTROLLERS, spelled out so that `--help` needs no torch import (a test
+# checks that the two agree)
+CONTROLLER_NAMES = ["random", "noop", "oracle", "oracle_cem"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -174,8 +177,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "split; writes results JSON/CSV, a Markdown table and figures.")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--run", type=Path, help="run directory of a trained method")
-    who.add_argument("--controller", choices=["random", "noop", "oracle"],
-                     help="a reference controller instead of a model")
+    who.add_argument("--controller", choices=CONTROLLER_NAMES,
+                     help="a reference controller instead of a model (oracle_cem: the oracle "
+                     "with multi-step CEM, eval.oracle_cem_horizon)")
     p.add_argument("--data", required=True, type=Path, help="data set (its test split)")
     p.add_argument("--out", required=True, type=Path, help="results directory")
     p.add_argument("--episodes-file", type=Path, help="reuse this episodes.json (paired runs)")

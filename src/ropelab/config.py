@@ -155,6 +155,7 @@ class EvalConfig:
     seed: int = 0  # seeds the episode list
     workers: int = 0  # episode worker processes; 0 means all cores
     oracle_candidates: int = 100  # K for the (expensive) oracle controller
+    oracle_cem_horizon: int = 3  # the oracle_cem controller: CEM over this many true-sim steps
     dr: bool = False  # draw the evaluation episodes under domain randomization
 
 

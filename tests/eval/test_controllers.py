@@ -87,3 +87,41 @@ def test_rollouts_are_reproducible(runs, small_episodes):
     first = runs["random"][0]
     assert again["actions"] == first["actions"]
     assert again["errors"] == first["errors"]
+
+
+def test_search_with_cem_never_loses_its_best_and_improves_a_smooth_cost():
+    from ropelab.plan.samplers import search_sequence
+
+    image = np.zeros((64, 64, 3), np.uint8)
+    image[30:34, 10:54] = 255  # a horizontal "rope" for the pick sampler
+
+    def cost(seqs):  # want every displacement at (0.5, -0.5)
+        return ((seqs[:, :, 2:] - np.array([0.5, -0.5])) ** 2).sum(axis=(1, 2))
+
+    shot, shot_cost = search_sequence(image, np.random.default_rng(0), 30, 3, cost)
+    cem, cem_cost = search_sequence(image, np.random.default_rng(0), 30, 3, cost,
+                                    cem_iterations=4, cem_elites=5)
+    assert shot.shape == cem.shape == (3, 4)
+    # the same first draw, and elites are kept: CEM's best is at most shooting's (+ rounding)
+    assert cem_cost <= shot_cost + 1e-12 and cem_cost < 0.5 * shot_cost
+
+
+def test_oracle_cem_with_one_step_and_no_rounds_is_the_greedy_oracle(small_episodes):
+    episode = small_episodes.episodes[0]
+    world = RopeWorld(small_episodes.sim)
+    try:
+        greedy = run_episode(OracleController(K), world, episode, 2)
+        same = run_episode(OracleController(K, horizon=1, cem_iterations=0), world, episode, 2)
+        cem = run_episode(OracleController(K, horizon=2, cem_iterations=1, cem_elites=2), world,
+                          episode, 2)
+    finally:
+        world.close()
+    assert same["actions"] == greedy["actions"] and same["errors"] == greedy["errors"]
+    assert len(cem["actions"]) == 2 and np.isfinite(cem["final_error"])
+
+
+def test_oracle_cem_rejects_more_elites_than_candidates():
+    from ropelab.utils.errors import UserError
+
+    with pytest.raises(UserError, match="cem_elites"):
+        OracleController(4, horizon=3, cem_iterations=2, cem_elites=10)

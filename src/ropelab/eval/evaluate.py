@@ -115,18 +115,21 @@ def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
 
 
 def _oracle_records(cfg: Config, eset: EpisodeSet, cache_dir: Path, keep: set[str],
-                    progress: bool) -> list[dict[str, Any]]:
+                    progress: bool, name: str = "oracle") -> list[dict[str, Any]]:
+    search = ({"horizon": cfg.eval.oracle_cem_horizon, "cem": [cfg.plan.cem_iterations,
+                                                              cfg.plan.cem_elites]}
+              if name == "oracle_cem" else {})
     key = config_hash({"digest": eset.digest, "k": cfg.eval.oracle_candidates,
-                       "actions": cfg.plan.actions})
-    records_path = cache_dir / f"oracle-{key}.json"
-    frames_path = cache_dir / f"oracle-{key}-frames.npz"
+                       "actions": cfg.plan.actions, **search})
+    records_path = cache_dir / f"{name}-{key}.json"
+    frames_path = cache_dir / f"{name}-{key}-frames.npz"
     if records_path.is_file() and frames_path.is_file():
         records = read_json(records_path)
         with np.load(frames_path) as frames:
             for r in records:
                 r["frames"] = frames[r["id"].replace("/", "_")] if r["id"] in keep else None
         return records
-    records = rollout("oracle", eset, cfg.plan, cfg.eval, progress=progress, keep_frames=keep)
+    records = rollout(name, eset, cfg.plan, cfg.eval, progress=progress, keep_frames=keep)
     write_json(records_path, [{k: v for k, v in r.items() if k != "frames"} for r in records])
     with atomic_write(frames_path) as f:
         np.savez(f, **{r["id"].replace("/", "_"): r["frames"] for r in records
@@ -165,9 +168,9 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
         facts = {"method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None,
                  "train_seed": None, "method_config": None}
         label = label or controller
-        if controller == "oracle":
+        if controller in ("oracle", "oracle_cem"):
             cache = (Path(episodes_file).parent if episodes_file else out) / "oracle_cache"
-            records = _oracle_records(cfg, eset, cache, keep, progress)
+            records = _oracle_records(cfg, eset, cache, keep, progress, controller)
         else:
             records = rollout(controller, eset, cfg.plan, cfg.eval, keep_frames=keep,
                               progress=progress)

@@ -14,6 +14,11 @@ candidates, and `random` executes the first candidate the others would have scor
   episode's own world, so DR is the same) and returns the one with the smallest true geom error
   after the action: the bound for a greedy one-step planner with a perfect model. It needs
   the goal's link positions, so it exists only for episodes whose goal state is known.
+  `oracle_cem` is the same with the learned planners' multi-step search (`search_sequence`:
+  K sequences of `eval.oracle_cem_horizon` actions, `plan.cem_iterations` CEM rounds, each
+  sequence simulated from the current state, the first action executed): the bound for that
+  planner with a perfect model, which separates what the planner can do from what the model
+  gets wrong.
 
 A controller is told only the goal (its image, and its links where known) at `reset`: that is
 all a planner can know, and it keeps this package free of the evaluation's episode records.
@@ -28,13 +33,13 @@ import torch
 
 from ropelab.config import EvalConfig, PlanConfig
 from ropelab.plan.mpc import MPCPlanner
-from ropelab.plan.samplers import sample_candidates
+from ropelab.plan.samplers import sample_candidates, search_sequence
 from ropelab.sim.world import RopeWorld
 from ropelab.task import ACTION_DIM, geom_error
 from ropelab.utils.device import resolve_device
 from ropelab.utils.errors import UserError
 
-CONTROLLERS = ("random", "noop", "oracle")
+CONTROLLERS = ("random", "noop", "oracle", "oracle_cem")
 
 
 class Controller:
@@ -86,15 +91,20 @@ class NoopController(Controller):
 
 
 class OracleController(Controller):
-    """Greedy one-step search with the true simulator over `candidates` random actions."""
+    """Search with the true simulator: greedy one-step over `candidates` random actions, or
+    (horizon > 1) `search_sequence`'s shooting + `cem_iterations` CEM rounds over sequences."""
 
     name = "oracle"
 
-    def __init__(self, candidates: int) -> None:
-        if candidates < 1:
-            raise UserError("eval.oracle_candidates must be >= 1")
-        self.candidates = candidates
-        self.last_best_error = float("nan")  # true error the chosen action leads to
+    def __init__(self, candidates: int, horizon: int = 1, cem_iterations: int = 0,
+                 cem_elites: int = 1) -> None:
+        if candidates < 1 or horizon < 1:
+            raise UserError("eval.oracle_candidates and eval.oracle_cem_horizon must be >= 1")
+        if cem_iterations and not 1 <= cem_elites <= candidates:
+            raise UserError("plan.cem_elites must be between 1 and eval.oracle_candidates")
+        self.candidates, self.horizon = candidates, horizon
+        self.cem_iterations, self.cem_elites = cem_iterations, cem_elites
+        self.last_best_error = float("nan")  # true error the chosen sequence leads to
 
     def reset(self, goal_image: np.ndarray, goal_links: np.ndarray | None = None) -> None:
         if goal_links is None:
@@ -103,17 +113,22 @@ class OracleController(Controller):
         super().reset(goal_image, goal_links)
 
     def act(self, world: RopeWorld, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        candidates = sample_candidates(image, rng, self.candidates)
         start = world.get_state()
-        errors = np.empty(len(candidates))
-        for i, action in enumerate(candidates):
-            world.set_state(start)
-            world.step(action)
-            errors[i] = geom_error(world.links(), self.goal_links)
+
+        def true_errors(seqs: np.ndarray) -> np.ndarray:
+            errors = np.empty(len(seqs))
+            for i, seq in enumerate(seqs):
+                world.set_state(start)
+                for action in seq:
+                    world.step(action)
+                errors[i] = geom_error(world.links(), self.goal_links)
+            return errors
+
+        best, self.last_best_error = search_sequence(image, rng, self.candidates, self.horizon,
+                                                     true_errors, self.cem_iterations,
+                                                     self.cem_elites)
         world.set_state(start)  # the rollout executes the choice from the unchanged state
-        best = int(np.argmin(errors))
-        self.last_best_error = float(errors[best])
-        return candidates[best]
+        return best[0]
 
 
 def load_run_planner(run: Path, plan: PlanConfig, device: torch.device) -> MPCPlanner:
@@ -131,6 +146,11 @@ def build_controller(name_or_run: str | Path, plan: PlanConfig, eval_cfg: EvalCo
             return RandomController()
         if name_or_run == "noop":
             return NoopController()
+        if name_or_run == "oracle_cem":
+            oracle = OracleController(eval_cfg.oracle_candidates, eval_cfg.oracle_cem_horizon,
+                                      plan.cem_iterations, plan.cem_elites)
+            oracle.name = "oracle_cem"
+            return oracle
         return OracleController(eval_cfg.oracle_candidates)
     planner = load_run_planner(Path(name_or_run), plan, device or resolve_device())
     return ModelController(planner, planner.model.cfg.method)

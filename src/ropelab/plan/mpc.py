@@ -22,7 +22,7 @@ from torch import Tensor
 
 from ropelab.config import PlanConfig
 from ropelab.models.base import WorldModel
-from ropelab.plan.samplers import refit_sequences, sample_sequences
+from ropelab.plan.samplers import search_sequence
 from ropelab.utils.device import autocast, resolve_precision
 from ropelab.utils.errors import UserError
 
@@ -94,14 +94,9 @@ class MPCPlanner:
         """The best (H, 4) action sequence from `image` under the model."""
         p = self.plan
         latent = self.encode(image)
-        seqs = sample_sequences(image, rng, p.candidates, p.horizon)
-        costs = self.score(latent, seqs)
-        if p.horizon > 1 and p.optimizer == "cem":
-            for _ in range(p.cem_iterations):
-                elites = seqs[np.argsort(costs, kind="stable")[:p.cem_elites]]
-                seqs = refit_sequences(elites, rng, p.candidates)
-                costs = self.score(latent, seqs)
-        return seqs[int(np.argmin(costs))]
+        rounds = p.cem_iterations if p.horizon > 1 and p.optimizer == "cem" else 0
+        return search_sequence(image, rng, p.candidates, p.horizon,
+                               lambda seqs: self.score(latent, seqs), rounds, p.cem_elites)[0]
 
     def act(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The (4,) float32 action to execute now (the first of the best sequence)."""
