@@ -114,6 +114,7 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     assert "Gap closure G = (noop − row) / (noop − oracle)" in md
     assert "| G | 90° | 0° | 135° | 45° | random | all |" in md and "| cfm − noop |" in md
     assert "| cfm − oracle |" in md
+    assert "Planning trace, actions 1–5" in md and "| cfm | 0." in md
 
 
 @pytest.mark.parametrize("variants, message", [

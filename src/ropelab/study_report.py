@@ -22,6 +22,7 @@ import yaml
 from ropelab.config import PROFILE_DIR, to_dict
 from ropelab.data.storage import MANIFEST
 from ropelab.eval.tables import goal_label
+from ropelab.eval.trace import EARLY, trace_summary, trace_table
 from ropelab.plan.controllers import CONTROLLERS
 from ropelab.task import PAPER_GOALS
 from ropelab.utils.errors import UserError
@@ -191,6 +192,15 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
                   + (" `− noop`: does the model beat doing nothing? `− oracle`: how far is it "
                      "from the greedy one-step bound?" if full else "") + "\n",
                   paired_table(diffs, goals=PAPER_GOALS + (stats.POOLED,))]
+    traces = {m: s for m in methods if (s := trace_summary(
+        [e for r in rows[m].results for e in r["episodes"]],
+        rows[m].results[0]["config"]["sim"]["drag_scale_m"])) is not None}
+    if traces and full:
+        parts += [f"\nPlanning trace, actions 1–{EARLY} / the rest (all seeds' episodes): the "
+                  "executed drag, the model's predicted and realised decrease of its own "
+                  "distance to the goal per action, the true decrease of the geom error, and "
+                  "how often the planner chose the smallest drag on offer or predicted no "
+                  "gain at all (why planning stalls: docs/results.md).\n", trace_table(traces)]
     if full:
         from ropelab.eval.report import write_comparison
 

@@ -71,7 +71,9 @@ def test_one_batched_call_per_step_and_argmin_executed(images):
     counter = CallCounter(planner.model)
     planner.set_goal(goal_image)
     action = planner.act(start, make_rng(7))
-    assert counter.counts == {"encode": 2, "predict": 1, "distance": 1}  # goal + current
+    # encode: goal + current; distance: the K candidates in one call, plus the current
+    # latent's own distance for the planning trace (one row)
+    assert counter.counts == {"encode": 2, "predict": 1, "distance": 2}
     assert counter.batch == 16
     # the executed action is the candidate with the smallest predicted cost
     candidates = sample_candidates(start, make_rng(7), 16)
@@ -96,7 +98,8 @@ def test_horizon_planning(optimizer, images):
     seq = planner.plan_sequence(start, make_rng(2))
     assert seq.shape == (3, 4) and np.all(np.abs(seq) <= 1)
     rounds = 1 + (2 if optimizer == "cem" else 0)
-    assert counter.counts["predict"] == 3 * rounds and counter.counts["distance"] == rounds
+    assert counter.counts["predict"] == 3 * rounds
+    assert counter.counts["distance"] == rounds + 1  # + the trace's distance of the current
 
 
 def test_cem_refit_keeps_elites_and_rope_picks(images):

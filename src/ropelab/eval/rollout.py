@@ -8,6 +8,7 @@ rng (`make_rng(episode.seed)`) and its world is restored from the saved state an
 
 Per episode the record holds the geom error after every action 0..A (0 = the start), the
 executed actions, the final link positions, the final mask IoU and XOR against the goal image,
+a learned planner's per-action `trace` (eval.trace: what it predicted against what happened),
 and, for the episodes in `keep_frames`, every frame (uint8 (A+1, H, W, 3)) for figures.
 """
 
@@ -56,9 +57,11 @@ def run_episode(controller: Controller, world: RopeWorld, episode: Episode, acti
     image = world.render()
     frames = [image] if keep_frames else None
     errors = [geom_error(world.links(), episode.goal_links)]
-    executed = []
+    executed, trace = [], []
     for _ in range(actions):
         action = np.asarray(controller.act(world, image, rng), dtype=np.float32)
+        if (step := controller.trace()) is not None:
+            trace.append(step)
         world.step(action)
         image = world.render()
         errors.append(geom_error(world.links(), episode.goal_links))
@@ -70,7 +73,7 @@ def run_episode(controller: Controller, world: RopeWorld, episode: Episode, acti
             "iou": float(mask_iou(image, episode.goal_image)),
             "xor": int(mask_xor(image, episode.goal_image)), "actions": executed,
             "final_links": world.links().tolist(),
-            "seconds": time.perf_counter() - t0,
+            "seconds": time.perf_counter() - t0, "trace": trace or None,
             "frames": np.stack(frames) if frames is not None else None}
 
 

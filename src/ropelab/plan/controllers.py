@@ -56,6 +56,10 @@ class Controller:
         """The (4,) float32 action to execute, given the current image."""
         raise NotImplementedError
 
+    def trace(self) -> dict[str, float] | None:
+        """What the last `act` predicted (a learned planner's costs), or None."""
+        return None
+
 
 class ModelController(Controller):
     """One-step (or horizon) MPC with a trained model; the goal image is encoded at reset."""
@@ -70,6 +74,9 @@ class ModelController(Controller):
 
     def act(self, world: RopeWorld, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return self.planner.act(image, rng)
+
+    def trace(self) -> dict[str, float] | None:
+        return dict(self.planner.last_search)
 
 
 class RandomController(Controller):

@@ -56,6 +56,7 @@ class MPCPlanner:
         # scoring for visual_forward on this CPU); distances come back as float32.
         self.dtype = resolve_precision(plan.precision, device)
         self.goal: Tensor | None = None
+        self.last_search: dict[str, float] = {}  # `_trace` of the last plan_sequence
 
     # ---- model calls ---------------------------------------------------------------------
     def encode(self, image: np.ndarray) -> Tensor:
@@ -95,8 +96,31 @@ class MPCPlanner:
         p = self.plan
         latent = self.encode(image)
         rounds = p.cem_iterations if p.horizon > 1 and p.optimizer == "cem" else 0
-        return search_sequence(image, rng, p.candidates, p.horizon,
-                               lambda seqs: self.score(latent, seqs), rounds, p.cem_elites)[0]
+        scored: list[tuple[np.ndarray, np.ndarray]] = []
+
+        def score(seqs: np.ndarray) -> np.ndarray:
+            costs = self.score(latent, seqs)
+            scored.append((seqs, costs))
+            return costs
+
+        best, cost = search_sequence(image, rng, p.candidates, p.horizon, score, rounds,
+                                     p.cem_elites)
+        self.last_search = self._trace(latent, best, cost, *scored[0])
+        return best
+
+    def _trace(self, latent: Tensor, best: np.ndarray, cost: float, first: np.ndarray,
+               first_costs: np.ndarray) -> dict[str, float]:
+        """What the planner saw when it chose (why planning stalls: docs/results.md):
+        the model's distance now and after the chosen action, the chosen drag against the
+        smallest and the median drag among the first-round candidates (drags in [0, sqrt 2]
+        action units), and the spread of the candidates' predicted costs."""
+        with torch.inference_mode(), autocast(self.device, self.dtype):
+            now = float(self.model.distance(latent, self.goal).float()[0])
+        drags = np.linalg.norm(first[:, 0, 2:], axis=-1)
+        return {"distance_now": now, "distance_chosen": cost,
+                "chosen_drag": float(np.linalg.norm(best[0, 2:])),
+                "min_drag": float(drags.min()), "median_drag": float(np.median(drags)),
+                "cost_spread": float(np.std(first_costs))}
 
     def act(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The (4,) float32 action to execute now (the first of the best sequence)."""
