@@ -131,6 +131,8 @@ class TrainConfig:
     max_steps_per_epoch: int = 0  # 0 = full epoch; >0 caps steps (profiles that must be quick)
     num_workers: int = 0  # DataLoader worker processes
     figure_every: int = 1  # write the method's figure every this many epochs
+    augment_shift: int = 0  # random-shift augmentation, pixels (DrQ: 4); 0 = off (the paper)
+    augment_pairs: str = "same"  # same: one shift per transition or window | independent: per frame
 
 
 @dataclass

@@ -7,7 +7,8 @@ last checkpoints, metrics.csv, TensorBoard scalars and figures. See docs/trainin
 Exact resume: a batch order is a pure function of (seed, epoch) (DistributedSampler.set_epoch),
 the lr a pure function of the step, and a checkpoint holds model, optimizer, epoch, step, the
 batch position inside an epoch and every RNG state; so training 2 epochs equals training 1,
-stopping, and resuming 1.
+stopping, and resuming 1. Random-shift augmentation (train/augment.py, off by default) draws
+its shifts from a generator seeded by (seed, rank, step), so it too is a pure function of the step.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from ropelab.config import Config, TrainConfig
 from ropelab.data import storage
 from ropelab.models.base import WorldModel
 from ropelab.train import distributed, rundir
+from ropelab.train.augment import augment_batch, check_augment
 from ropelab.train.checkpoint import checkpoint_path, load_checkpoint, save_checkpoint, \
     set_rng_state
 from ropelab.train.curves import plot_curves, read_metrics_csv, write_metrics_csv
@@ -41,8 +43,9 @@ from ropelab.utils.seeding import child_seed, seed_everything
 log = get_logger(__name__)
 
 FIGURE_SAMPLES = 16  # test transitions in the fixed figure batch
-# child_seed keys: model init (same on every rank), per-rank RNG streams, DataLoader generator
-INIT_KEY, RANK_KEY, LOADER_KEY = 0, 1, 2
+# child_seed keys: model init (same on every rank), per-rank RNG streams, DataLoader generator,
+# augmentation shifts
+INIT_KEY, RANK_KEY, LOADER_KEY, AUGMENT_KEY = 0, 1, 2, 3
 RESUME_KEYS = {"model", "optimizer", "epoch", "step", "batch_in_epoch", "rng", "method",
                "best_test_loss", "partial_epoch"}
 
@@ -205,6 +208,7 @@ def train(cfg: Config, data_dir: Path, out: Path, resume: bool = False,
     Raises UserError for bad input: a wrong data path, images of another size, an unknown
     method, a resume that does not match the run, a non-finite loss or gradient.
     """
+    check_augment(cfg.train)
     data_dir, out = Path(data_dir), Path(out)
     data_hash = rundir.manifest_hash(data_dir)
     storage.check_dataset_simulator(data_dir, allow_sim_mismatch)
@@ -362,6 +366,9 @@ class _Trainer:
         one all-reduce per step makes every rank agree on both checks.
         """
         lr = lr_at(self.step, self.tcfg)
+        if self.tcfg.augment_shift:
+            batch = augment_batch(batch, self.tcfg.augment_shift, self.tcfg.augment_pairs,
+                                  self._augment_generator())
         loss, metrics, grad_norm = forward_backward(self.step_fn, batch, self.model,
                                                     self.optimizer, lr, self.tcfg.grad_clip,
                                                     self.device, self.dtype)
@@ -381,6 +388,12 @@ class _Trainer:
         self.step += 1
         self.model.on_step(self.step)
         return value, metrics, _transitions(batch), stopping
+
+    def _augment_generator(self) -> torch.Generator:
+        """This step's shifts: a CPU generator keyed by (seed, rank, step), apart from the global
+        RNG, so resume (also mid-epoch, also on other ranks) draws the same shifts."""
+        key = child_seed(self.tcfg.seed, AUGMENT_KEY, self.info.rank, self.step)
+        return torch.Generator().manual_seed(key)
 
     def _agree(self, flag: bool) -> bool:
         return distributed.any_rank([flag], self.info, self.device)[0]
