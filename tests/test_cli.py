@@ -9,7 +9,8 @@ import pytest
 from ropelab.cli import CONFIG_FLAGS, DISPATCH, build_parser, config_from_args
 from ropelab.config import Config, field_docs
 
-VERBS = ["collect", "verify", "show", "doctor", "train", "eval", "plan", "reproduce", "report"]
+VERBS = ["collect", "verify", "show", "doctor", "train", "eval", "diagnose", "plan", "reproduce",
+         "report"]
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

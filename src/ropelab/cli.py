@@ -14,7 +14,7 @@ from typing import Any, get_type_hints
 
 from ropelab.utils.errors import UserError
 
-VERBS = "collect, verify, show, doctor, train, eval, plan, reproduce, report"
+VERBS = "collect, verify, show, doctor, train, eval, diagnose, plan, reproduce, report"
 # plan.controllers.CONTROLLERS, spelled out so that `--help` needs no torch import (a test
 # checks that the two agree)
 CONTROLLER_NAMES = ["random", "noop", "oracle", "oracle_cem"]
@@ -186,6 +186,28 @@ def build_parser() -> argparse.ArgumentParser:
     _config_flags(p, "eval")
     _sim_mismatch_flag(p)
 
+    p = sub.add_parser("diagnose", help="measure a run's latent without planning",
+                       description="Representation diagnostics of a trained run on a data "
+                       "set's test split: Spearman correlation of the latent distance with the "
+                       "true geom error (random and near pairs), a linear probe's R² for the "
+                       "link positions (fitted on train frames), and both for the one-step "
+                       "prediction. Writes diagnostics.json, diagnostics.md and scatter.png.")
+    p.add_argument("--run", required=True, type=Path, help="run directory of a trained method")
+    p.add_argument("--data", required=True, type=Path,
+                   help="data set (train frames fit the probe; test frames are measured)")
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--probe-frames", type=_positive(), default=2000,
+                   help="train frames the probe is fitted on (at most)")
+    p.add_argument("--test-frames", type=_positive(), default=1000,
+                   help="test frames measured: whole test trajectories, rounded down, at least one "
+                   "(their transitions test the one-step prediction)")
+    p.add_argument("--pairs", type=_positive(), default=1000,
+                   help="pairs per Spearman correlation (near pairs: at most this many)")
+    p.add_argument("--seed", type=int, default=0, help="picks the frames and pairs")
+    p.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto",
+                   help="where the model runs (auto: CUDA when present)")
+    _sim_mismatch_flag(p)
+
     p = sub.add_parser("plan", help="plan one episode toward a goal and draw it",
                        description="Plan with a trained run toward a named goal or a goal image; "
                        "writes a PNG strip and a GIF with the action drawn on each frame, and the "
@@ -267,6 +289,14 @@ def _eval(args: argparse.Namespace) -> None:
                           allow_sim_mismatch=args.allow_sim_mismatch))
 
 
+def _diagnose(args: argparse.Namespace) -> None:
+    from ropelab import stages
+
+    print(stages.run_diagnose(args.run, args.data, args.out, probe_frames=args.probe_frames,
+                              test_frames=args.test_frames, pairs=args.pairs, seed=args.seed,
+                              device=args.device, allow_sim_mismatch=args.allow_sim_mismatch))
+
+
 def _plan(args: argparse.Namespace) -> None:
     from ropelab import stages
 
@@ -289,7 +319,7 @@ def _report(args: argparse.Namespace) -> None:
 
 DISPATCH: dict[str, Callable[[argparse.Namespace], None]] = {
     "collect": _collect, "verify": _verify, "show": _show, "doctor": _doctor, "train": _train,
-    "eval": _eval, "plan": _plan, "reproduce": _reproduce, "report": _report,
+    "eval": _eval, "diagnose": _diagnose, "plan": _plan, "reproduce": _reproduce, "report": _report,
 }
 
 

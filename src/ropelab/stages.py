@@ -99,6 +99,18 @@ def run_eval(cfg: Config, data: Path, out: Path, run: Path | None = None,
                     episodes_file=episodes_file, allow_sim_mismatch=allow_sim_mismatch)
 
 
+def run_diagnose(run: Path, data: Path, out: Path, probe_frames: int = 2000,
+                 test_frames: int = 1000, pairs: int = 1000, seed: int = 0,
+                 device: str = "auto", allow_sim_mismatch: bool = False) -> Path:
+    """Representation diagnostics of a trained run on `data` (no planner); returns `out`."""
+    from ropelab.eval.diagnostics import DiagnoseOptions, diagnose
+
+    options = DiagnoseOptions(probe_frames=probe_frames, test_frames=test_frames, pairs=pairs,
+                              seed=seed, device=device)
+    return diagnose(Path(run), Path(data), Path(out), options,
+                    allow_sim_mismatch=allow_sim_mismatch)
+
+
 def run_plan(cfg: Config, run: Path, goal: str, start: str, out: Path,
              allow_sim_mismatch: bool = False) -> Path:
     """Plan one episode toward `goal` with a trained run; write strip, GIF and errors."""

@@ -1,0 +1,394 @@
+"""Representation diagnostics that need no planner: does the latent know where the rope is?
+
+`ropelab diagnose --run RUN --data DATA --out DIR` measures, on the held-out test split (and
+on train frames for fitting the probe), three things a good planning latent should have
+(docs/evaluation.md, "Representation diagnostics"):
+
+(a) Rank agreement of the planner's cost with the truth: the Spearman correlation between
+    `model.distance(encode(x), encode(y))` and `geom_error(links(x), links(y))` over random
+    pairs of test frames, and over near pairs (true geom error below `NEAR_M`), where a
+    one-step planner makes its choices.
+(b) A linear probe: ridge regression from the latent to the 25x2 link positions, fitted on
+    train frames; its pooled R² on test frames says how linearly decodable the shape is.
+(c) The one-step prediction: the same probe's R² for the links of o_{t+1} read from
+    `predict(encode(o_t), a_t)`, beside its R² from `encode(o_{t+1})` (the reference), and
+    the Spearman correlation of `distance(predicted, encode(x))` with the geom error between
+    o_{t+1} and random test frames x: the very ranking the planner relies on.
+
+Latents that are not flat vectors (visual_forward's image latent, PlaNet's concat of belief,
+state and frame embedding) enter the probe flattened, exactly as `encode` / `predict` return
+them; the distances are always the method's own `distance`. The model runs in fp32 under
+inference mode (the planner may autocast to bf16). Spearman and ridge are numpy only (no scipy).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+from tqdm import tqdm
+
+from ropelab.data import storage
+from ropelab.data.storage import SplitArrays
+from ropelab.models.base import WorldModel
+from ropelab.utils.errors import UserError
+from ropelab.utils.log import get_logger
+from ropelab.utils.seeding import make_rng
+
+log = get_logger(__name__)
+
+FORMAT = "ropelab-diagnostics-v1"
+NEAR_M = 1.0  # "near" pairs: true geom error below this (metres; diagnostics.json records the
+# random pairs' median, ~4 m on the tiny test data set)
+NEAR_POOL = 20  # candidate pairs drawn per wanted near pair
+RIDGE_ALPHAS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)  # per-sample ridge penalties tried
+VALIDATION_FRACTION = 0.2  # of the probe's train frames, held out to choose alpha
+MIN_PROBE_FRAMES = 5  # the probe's alpha is chosen on a held-out fifth: at least one frame
+BATCH = 256  # frames per encode / predict / distance call
+# make_rng(seed, key) streams, one per random choice, so changing one cap moves no other draw
+TRAIN_FRAMES, TEST_FRAMES, PAIRS, NEAR_PAIRS, ONE_STEP_PAIRS, ALPHA_SPLIT = range(6)
+
+
+@dataclass
+class DiagnoseOptions:
+    """How many frames and pairs the diagnostics use (caps; a small split gives fewer)."""
+
+    probe_frames: int = 2000  # train frames the probe is fitted on
+    test_frames: int = 1000  # test frames measured: whole trajectories, rounded down (>= 1)
+    pairs: int = 1000  # random pairs for each Spearman correlation, and near pairs wanted
+    seed: int = 0  # picks the frames and pairs
+    device: str = "auto"  # auto | cpu | cuda
+
+    def check(self) -> None:
+        """UserError for a cap below what a correlation or the probe needs."""
+        for name, least in (("probe_frames", MIN_PROBE_FRAMES), ("test_frames", 2),
+                            ("pairs", 2)):
+            if getattr(self, name) < least:
+                raise UserError(f"--{name.replace('_', '-')} must be at least {least}, got "
+                                f"{getattr(self, name)}")
+
+
+# ---- statistics (numpy) ---------------------------------------------------------------------
+def rank_average(x: np.ndarray) -> np.ndarray:
+    """Ranks 1..n of a 1-D array, ties given the mean of the ranks they span."""
+    x = np.asarray(x, dtype=np.float64).ravel()
+    order = np.argsort(x, kind="stable")
+    sorted_x = x[order]
+    starts = np.flatnonzero(np.r_[True, sorted_x[1:] != sorted_x[:-1]])  # first of each tie
+    ends = np.r_[starts[1:], x.size]  # one past the last
+    group = np.repeat(np.arange(starts.size), ends - starts)
+    ranks = np.empty(x.size)
+    ranks[order] = (starts + ends + 1)[group] / 2.0  # mean of ranks starts+1 .. ends
+    return ranks
+
+
+def pearson(x: np.ndarray, y: np.ndarray) -> float:
+    """Pearson correlation; NaN when either side is constant or has fewer than 2 values."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if x.size < 2:
+        return math.nan
+    dx, dy = x - x.mean(), y - y.mean()
+    denom = math.sqrt(float(dx @ dx) * float(dy @ dy))
+    return float(dx @ dy) / denom if denom > 0 else math.nan
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman rank correlation: Pearson of the average-tie ranks (scipy's definition)."""
+    if np.size(x) != np.size(y):
+        raise ValueError(f"spearman needs equal lengths, got {np.size(x)} and {np.size(y)}")
+    return pearson(rank_average(x), rank_average(y))
+
+
+def geom_errors(links: np.ndarray, goal_links: np.ndarray) -> np.ndarray:
+    """`task.geom_error` of many pairs at once: (N, L, 2) and (N, L, 2) -> (N,) metres."""
+    a, b = np.asarray(links, np.float64), np.asarray(goal_links, np.float64)
+    forward = np.linalg.norm(a - b, axis=-1).sum(-1)
+    backward = np.linalg.norm(a - b[:, ::-1], axis=-1).sum(-1)
+    return np.minimum(forward, backward)
+
+
+def r2_pooled(y_true: np.ndarray, y_pred: np.ndarray) -> float:
+    """1 - SSE / SST over all outputs together, SST about each output's own mean."""
+    y_true, y_pred = np.asarray(y_true, np.float64), np.asarray(y_pred, np.float64)
+    sst = float(((y_true - y_true.mean(0)) ** 2).sum())
+    return 1.0 - float(((y_true - y_pred) ** 2).sum()) / sst if sst > 0 else math.nan
+
+
+@dataclass
+class RidgeProbe:
+    """A fitted linear map x -> y: standardised inputs, centred outputs, ridge weights."""
+
+    x_mean: np.ndarray
+    x_scale: np.ndarray
+    y_mean: np.ndarray
+    weights: np.ndarray  # (D, K)
+    alpha: float
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """(N, D) -> (N, K)."""
+        return ((np.asarray(x, np.float64) - self.x_mean) / self.x_scale) @ self.weights \
+            + self.y_mean
+
+
+def fit_ridge(x: np.ndarray, y: np.ndarray, alpha: float) -> RidgeProbe:
+    """Closed-form ridge, min |Xw - y|² / N + alpha |w|², on standardised inputs.
+
+    Solved in the smaller of the two equivalent forms: (XᵀX + αN I)⁻¹ Xᵀy when D <= N,
+    Xᵀ(XXᵀ + αN I)⁻¹ y otherwise (an image latent has D = 12,288 and N ~ 2,000).
+    Constant input columns are left unscaled (they standardise to 0 and get weight 0).
+    """
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    x_mean, y_mean = x.mean(0), y.mean(0)
+    x_scale = x.std(0)
+    x_scale[x_scale == 0] = 1.0
+    xs, yc = (x - x_mean) / x_scale, y - y_mean
+    n, d = xs.shape
+    penalty = alpha * n
+    if d <= n:
+        weights = np.linalg.solve(xs.T @ xs + penalty * np.eye(d), xs.T @ yc)
+    else:
+        weights = xs.T @ np.linalg.solve(xs @ xs.T + penalty * np.eye(n), yc)
+    return RidgeProbe(x_mean, x_scale, y_mean, weights, alpha)
+
+
+def fit_probe(x: np.ndarray, y: np.ndarray, rng: np.random.Generator,
+              alphas: tuple[float, ...] = RIDGE_ALPHAS) -> tuple[RidgeProbe, dict[str, float]]:
+    """Ridge with alpha chosen by R² on a random VALIDATION_FRACTION of the rows, then refitted
+    on all rows; returns the probe and the validation R² of every alpha tried."""
+    n = len(x)
+    if n < MIN_PROBE_FRAMES:
+        raise UserError(f"the linear probe needs at least {MIN_PROBE_FRAMES} train frames, "
+                        f"got {n}")
+    perm = rng.permutation(n)
+    n_val = max(1, round(n * VALIDATION_FRACTION))
+    val, fit = perm[:n_val], perm[n_val:]
+    scores = {}
+    for alpha in alphas:
+        scores[repr(alpha)] = r2_pooled(y[val], fit_ridge(x[fit], y[fit], alpha).predict(x[val]))
+    finite = {a: s for a, s in scores.items() if math.isfinite(s)}
+    best = float(max(finite, key=finite.get)) if finite else alphas[-1]
+    return fit_ridge(x, y, best), scores
+
+
+# ---- the model on data set frames ---------------------------------------------------------
+def sample_frames(arrays: SplitArrays, cap: int, rng: np.random.Generator,
+                  steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Up to `cap` distinct (trajectory, step) pairs, step < `steps`, in file order."""
+    total = arrays.n_trajectories * steps
+    flat = np.sort(rng.choice(total, size=min(cap, total), replace=False))
+    return flat // steps, flat % steps
+
+
+def _batches(n: int, desc: str) -> Any:
+    starts = range(0, n, BATCH)
+    return tqdm(starts, desc=desc, leave=False, dynamic_ncols=True, disable=len(starts) < 4)
+
+
+@torch.inference_mode()
+def encode_frames(model: WorldModel, frames: np.ndarray, device: torch.device,
+                  desc: str = "encode") -> Tensor:
+    """uint8 (N, 64, 64, 3) -> latents (N, ...) float32 on `device`, in batches."""
+    out = [model.encode(torch.from_numpy(frames[i:i + BATCH]).to(device)).float()
+           for i in _batches(len(frames), desc)]
+    return torch.cat(out)
+
+
+@torch.inference_mode()
+def predict_latents(model: WorldModel, latents: Tensor, actions: np.ndarray,
+                    device: torch.device) -> Tensor:
+    """One step of the model's dynamics for every row: (N, ...) and (N, 4) -> (N, ...)."""
+    a = torch.from_numpy(np.ascontiguousarray(actions, dtype=np.float32)).to(device)
+    out = [model.predict(latents[i:i + BATCH], a[i:i + BATCH]).float()
+           for i in _batches(len(latents), "predict")]
+    return torch.cat(out)
+
+
+@torch.inference_mode()
+def pair_distances(model: WorldModel, a: Tensor, b: Tensor) -> np.ndarray:
+    """`model.distance(a[i], b[i])` for every row i, float64 (N,)."""
+    out = [model.distance(a[i:i + BATCH], b[i:i + BATCH]).float().cpu()
+           for i in range(0, len(a), BATCH)]
+    return torch.cat(out).double().numpy()
+
+
+def sample_trajectories(arrays: SplitArrays, cap_frames: int,
+                        rng: np.random.Generator) -> np.ndarray:
+    """Sorted distinct trajectories holding at most `cap_frames` frames (at least one)."""
+    count = min(arrays.n_trajectories, max(1, cap_frames // (arrays.length + 1)))
+    return np.sort(rng.choice(arrays.n_trajectories, size=count, replace=False))
+
+
+def random_pairs(n: int, m: int, count: int,
+                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Up to `count` distinct pairs (i < n, j < m), uniformly without replacement; with
+    m == n the pairs (i, i) are left out (a frame and itself)."""
+    same = n == m
+    total = n * (m - 1) if same else n * m
+    k = rng.choice(total, size=min(count, total), replace=False)
+    i, j = np.divmod(k, m - 1 if same else m)
+    return i, j + (j >= i) if same else j
+
+
+def _flat(latents: Tensor) -> np.ndarray:
+    return latents.reshape(len(latents), -1).double().cpu().numpy()
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+# ---- the verb -----------------------------------------------------------------------------
+def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None = None,
+             allow_sim_mismatch: bool = False) -> Path:
+    """Write diagnostics.json, diagnostics.md and scatter.png for `run` on `data` into `out`.
+
+    UserError (before any file is written) for a run without a checkpoint, a path that is not
+    a data set, a data set without a non-empty test split, or caps below 2.
+    """
+    from ropelab.train.checkpoint import load_model, resolve
+    from ropelab.train.rundir import check_run_simulator
+    from ropelab.utils.device import resolve_device
+
+    options = options or DiagnoseOptions()
+    options.check()
+    run, data, out = Path(run), Path(data), Path(out)
+    checkpoint = resolve(run)
+    dataset = storage.open_dataset(data)
+    storage.check_dataset_simulator(data, allow_sim_mismatch)
+    check_run_simulator(run, allow_sim_mismatch)
+    splits = {name: dataset.split(name) for name in ("train", "test")}
+    for name, arrays in splits.items():
+        if arrays.n_trajectories == 0:
+            raise UserError(f"{data}: split {name!r} is empty; diagnose needs train frames "
+                            "for the probe and test frames to measure")
+    device = resolve_device(options.device)
+    model = load_model(run, "best", device)
+    result = measure(model, splits["train"], splits["test"], options, device)
+    result = {"format": FORMAT, "run": str(run.resolve()), "checkpoint": checkpoint.stem,
+              "method": model.cfg.method, "data": str(data.resolve()), "device": str(device),
+              "options": asdict(options), **result}
+    _write(out, result)
+    return out
+
+
+def measure(model: WorldModel, train: SplitArrays, test: SplitArrays, options: DiagnoseOptions,
+            device: torch.device) -> dict[str, Any]:
+    """The three diagnostics as a JSON-able dict (plus "scatter": the random pairs' points)."""
+    seed = options.seed
+    tr, tt = sample_frames(train, options.probe_frames, make_rng(seed, TRAIN_FRAMES),
+                           train.length + 1)
+    # Whole test trajectories, so that every test transition's two frames are encoded once.
+    steps = test.length + 1
+    trajectories = sample_trajectories(test, options.test_frames, make_rng(seed, TEST_FRAMES))
+    te, ts = np.repeat(trajectories, steps), np.tile(np.arange(steps), len(trajectories))
+    z_train = encode_frames(model, train.obs(tr, tt), device, "encode train")
+    z_test = encode_frames(model, test.obs(te, ts), device, "encode test")
+    links_train = train.links(tr, tt).astype(np.float64)
+    links_test = test.links(te, ts).astype(np.float64)
+
+    # (a) the planner's cost against the true geom error
+    i, j = random_pairs(len(te), len(te), options.pairs, make_rng(seed, PAIRS))
+    dist = pair_distances(model, z_test[i], z_test[j])
+    geom = geom_errors(links_test[i], links_test[j])
+    ci, cj = random_pairs(len(te), len(te), options.pairs * NEAR_POOL,
+                          make_rng(seed, NEAR_PAIRS))
+    near = np.flatnonzero(geom_errors(links_test[ci], links_test[cj]) < NEAR_M)[:options.pairs]
+    ni, nj = ci[near], cj[near]
+    near_geom = geom_errors(links_test[ni], links_test[nj])
+    near_dist = pair_distances(model, z_test[ni], z_test[nj])
+
+    # (b) the linear probe
+    probe, validation = fit_probe(_flat(z_train), links_train.reshape(len(tr), -1),
+                                  make_rng(seed, ALPHA_SPLIT))
+    r2_test = r2_pooled(links_test.reshape(len(te), -1), probe.predict(_flat(z_test)))
+    r2_train = r2_pooled(links_train.reshape(len(tr), -1), probe.predict(_flat(z_train)))
+
+    # (c) the one-step prediction, on every transition of those test trajectories
+    now = np.flatnonzero(ts < test.length)  # o_t is frame `now`, o_{t+1} frame `now + 1`
+    z_pred = predict_latents(model, z_test[now], test.actions(te[now], ts[now]), device)
+    links_next = links_test[now + 1].reshape(len(now), -1)
+    r2_pred = r2_pooled(links_next, probe.predict(_flat(z_pred)))
+    r2_next = r2_pooled(links_next, probe.predict(_flat(z_test[now + 1])))
+    p, x = random_pairs(len(now), len(te), options.pairs, make_rng(seed, ONE_STEP_PAIRS))
+    step_dist = pair_distances(model, z_pred[p], z_test[x])
+    step_geom = geom_errors(links_test[now + 1][p], links_test[x])
+
+    return {
+        "latent_shape": list(z_test.shape[1:]),
+        "latent_dim": int(np.prod(z_test.shape[1:])),
+        "frames": {"probe_train": len(tr), "test": len(te), "test_trajectories":
+                   len(trajectories), "test_transitions": len(now)},
+        "distance_vs_geom_error": {
+            "random": {"spearman": _finite(spearman(dist, geom)), "n": len(i),
+                       "geom_error_median_m": float(np.median(geom))},
+            "near": {"spearman": _finite(spearman(near_dist, near_geom)), "n": len(near),
+                     "threshold_m": NEAR_M, "candidates": len(ci)},
+        },
+        "probe": {"r2_test": _finite(r2_test), "r2_train": _finite(r2_train),
+                  "alpha": probe.alpha, "validation_r2": {a: _finite(s)
+                                                          for a, s in validation.items()},
+                  "n_train": len(tr), "n_test": len(te), "outputs": links_train[0].size},
+        "one_step": {"probe_r2_predicted": _finite(r2_pred),
+                     "probe_r2_encoded_next": _finite(r2_next), "n_transitions": len(now),
+                     "spearman": _finite(spearman(step_dist, step_geom)), "n_pairs": len(p)},
+        "scatter": {"geom_error_m": geom.tolist(), "latent_distance": dist.tolist()},
+    }
+
+
+def _fmt(value: float | None) -> str:
+    if value is None:
+        return "—"
+    return f"{value:.3f}" if abs(value) < 1000 else f"{value:.3g}"
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The one small table of diagnostics.md."""
+    a, b, c = (result[k] for k in ("distance_vs_geom_error", "probe", "one_step"))
+    rows = [
+        ("Spearman(latent distance, geom error), random test pairs", a["random"]["spearman"],
+         a["random"]["n"]),
+        (f"Spearman, near pairs (geom error < {a['near']['threshold_m']:g} m)",
+         a["near"]["spearman"], a["near"]["n"]),
+        ("linear probe R² (links from latent), test frames", b["r2_test"], b["n_test"]),
+        ("one-step: probe R² of next links from predicted latent", c["probe_r2_predicted"],
+         c["n_transitions"]),
+        ("one-step: probe R² from the encoded next frame (reference)",
+         c["probe_r2_encoded_next"], c["n_transitions"]),
+        ("one-step: Spearman(distance(predicted, x), geom error(next, x))", c["spearman"],
+         c["n_pairs"]),
+    ]
+    lines = [f"# Representation diagnostics: {result['method']}", "",
+             f"Run `{result['run']}` ({result['checkpoint']}.pt), data `{result['data']}`, "
+             f"seed {result['options']['seed']}; latent {result['latent_dim']}-d "
+             f"{tuple(result['latent_shape'])}, probe alpha {b['alpha']:g}.", "",
+             "| quantity | value | n |", "|---|---:|---:|"]
+    lines += [f"| {name} | {_fmt(value)} | {n} |" for name, value, n in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _write(out: Path, result: dict[str, Any]) -> None:
+    from matplotlib.figure import Figure
+
+    from ropelab.sim.draw import save_figure
+    from ropelab.utils.io import atomic_write, write_json
+
+    scatter = result.pop("scatter")
+    fig = Figure(figsize=(4.5, 3.4))
+    ax = fig.add_subplot()
+    ax.scatter(scatter["geom_error_m"], scatter["latent_distance"], s=4, alpha=0.5)
+    ax.axvline(NEAR_M, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("true geom error (m)")
+    ax.set_ylabel("latent distance")
+    rho = result["distance_vs_geom_error"]["random"]
+    ax.set_title(f"{result['method']}: random test pairs (Spearman {_fmt(rho['spearman'])}, "
+                 f"n={rho['n']})", fontsize=8)
+    save_figure(fig, out / "scatter.png")
+    write_json(out / "diagnostics.json", result)
+    with atomic_write(out / "diagnostics.md", "w") as f:
+        f.write(markdown(result))
+    log.info("diagnostics of %s: %s", result["method"], out / "diagnostics.md")

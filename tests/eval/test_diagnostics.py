@@ -1,0 +1,145 @@
+"""Representation diagnostics: Spearman, the ridge probe, and the `diagnose` verb end to end."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from conftest import make_untrained_run
+from ropelab.cli import main
+from ropelab.eval.diagnostics import (DiagnoseOptions, diagnose, fit_probe, fit_ridge,
+                                      geom_errors, random_pairs, rank_average, r2_pooled,
+                                      spearman)
+from ropelab.task import geom_error
+from ropelab.utils.errors import UserError
+
+FILES = ("diagnostics.json", "diagnostics.md", "scatter.png")
+
+
+def test_spearman_with_ties_by_hand():
+    x, y = [1, 2, 2, 3, 5], [2, 1, 4, 4, 6]
+    assert rank_average(x).tolist() == [1, 2.5, 2.5, 4, 5]
+    assert rank_average(y).tolist() == [2, 1, 3.5, 3.5, 5]
+    # centred ranks (-2, -.5, -.5, 1, 2) and (-1, -2, .5, .5, 2): 7.25 / sqrt(9.5 * 9.5)
+    assert spearman(x, y) == pytest.approx(29 / 38, abs=1e-12)
+
+
+def test_spearman_is_rank_based_and_nan_when_constant():
+    x = np.linspace(0.1, 3, 50)
+    assert spearman(x, np.exp(x)) == pytest.approx(1.0, abs=1e-12)
+    assert spearman(x, -x ** 3) == pytest.approx(-1.0, abs=1e-12)
+    assert np.isnan(spearman(x, np.ones(50)))
+    with pytest.raises(ValueError):
+        spearman([1, 2], [1, 2, 3])
+
+
+def test_geom_errors_is_task_geom_error_batched():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(30, 25, 2)), rng.normal(size=(30, 25, 2))
+    b[:10] = a[:10, ::-1] + 1e-3  # the reversed ordering wins for these
+    expected = [geom_error(p, q) for p, q in zip(a, b)]
+    assert geom_errors(a, b) == pytest.approx(expected, rel=1e-12)  # same sums, same order
+
+
+def test_random_pairs_are_distinct_and_never_a_frame_with_itself():
+    i, j = random_pairs(6, 6, 1000, np.random.default_rng(0))
+    pairs = set(zip(i.tolist(), j.tolist()))
+    assert len(i) == len(pairs) == 30 and all(a != b for a, b in pairs)  # all 6 * 5
+    i, j = random_pairs(3, 4, 5, np.random.default_rng(0))
+    assert len(set(zip(i.tolist(), j.tolist()))) == 5 and i.max() < 3 and j.max() < 4
+
+
+def test_probe_recovers_a_linear_map_and_finds_nothing_in_noise():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(600, 12))
+    y = x @ rng.normal(size=(12, 50)) + rng.normal(size=50) + 1e-3 * rng.normal(size=(600, 50))
+    probe, scores = fit_probe(x[:400], y[:400], np.random.default_rng(2))
+    assert r2_pooled(y[400:], probe.predict(x[400:])) > 0.9999  # noise 1e-3 of a unit signal
+    assert len(scores) > 1
+    noise = rng.normal(size=(600, 50))
+    probe, _ = fit_probe(x[:400], noise[:400], np.random.default_rng(2))
+    # Ridge on 12 inputs for 400 samples: test R2 ~ -12/400 at worst, about 0 after alpha
+    assert abs(r2_pooled(noise[400:], probe.predict(x[400:]))) < 0.05
+
+
+def test_ridge_dual_form_equals_the_primal_solution():
+    rng = np.random.default_rng(3)
+    x, y = rng.normal(size=(20, 60)), rng.normal(size=(20, 4))  # D > N: the dual branch
+    probe = fit_ridge(x, y, 0.5)
+    xs = (x - x.mean(0)) / x.std(0)
+    primal = np.linalg.solve(xs.T @ xs + 0.5 * 20 * np.eye(60), xs.T @ (y - y.mean(0)))
+    np.testing.assert_allclose(probe.weights, primal, rtol=1e-8, atol=1e-10)
+
+
+def test_r2_pooled():
+    y = np.arange(12.0).reshape(6, 2)
+    assert r2_pooled(y, y) == 1.0
+    assert r2_pooled(y, np.broadcast_to(y.mean(0), y.shape)) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("method, dim", [("ours", 8), ("visual_forward", 3 * 64 * 64),
+                                         ("planet", 200 + 30 + 1024)])
+def test_diagnose_writes_the_three_files(tiny_dataset, tmp_path, method, dim):
+    run = make_untrained_run(tmp_path / "run", tiny_dataset, method)
+    out = diagnose(run, tiny_dataset, tmp_path / "diag", DiagnoseOptions(pairs=50))
+    assert all((out / name).is_file() for name in FILES)
+    result = json.loads((out / "diagnostics.json").read_text())
+    assert result["method"] == method and result["latent_dim"] == dim
+    # tiny: 12 train and 4 test trajectories of 5 actions (6 frames)
+    assert result["frames"] == {"probe_train": 72, "test": 24, "test_trajectories": 4,
+                                "test_transitions": 20}
+    a = result["distance_vs_geom_error"]
+    assert a["random"]["n"] == 50 and 0 < a["near"]["n"] <= 50
+    assert result["one_step"]["n_pairs"] == 50 and result["probe"]["outputs"] == 50
+    assert -1 <= a["random"]["spearman"] <= 1
+    assert "| linear probe R²" in (out / "diagnostics.md").read_text()
+
+
+def test_verb_is_deterministic_given_the_seed(untrained_run, tiny_dataset, tmp_path):
+    outs = [tmp_path / name for name in ("a", "b", "c")]
+    for out, seed in zip(outs, (0, 0, 1)):
+        assert main(["diagnose", "--run", str(untrained_run), "--data", str(tiny_dataset),
+                     "--out", str(out), "--pairs", "40", "--seed", str(seed)]) == 0
+    a, b, c = (json.loads((o / "diagnostics.json").read_text()) for o in outs)
+    assert a == b
+    assert a["distance_vs_geom_error"] != c["distance_vs_geom_error"]
+
+
+def _copy_without_test(src, dst, empty: bool):
+    shutil.copytree(src, dst)
+    manifest = json.loads((dst / "manifest.json").read_text())
+    if empty:
+        manifest["splits"]["test"]["shards"] = []
+    else:
+        del manifest["splits"]["test"]
+    (dst / "manifest.json").write_text(json.dumps(manifest))
+    return dst
+
+
+@pytest.mark.parametrize("case", ["no checkpoint", "no test split", "empty test split",
+                                  "not a data set", "too few probe frames"])
+def test_bad_input_exits_2_and_writes_nothing(untrained_run, tiny_dataset, tmp_path, capsys,
+                                              case):
+    run, data, extra = untrained_run, tiny_dataset, []
+    if case == "no checkpoint":
+        run = tmp_path / "empty_run"
+        run.mkdir()
+    elif case in ("no test split", "empty test split"):
+        data = _copy_without_test(tiny_dataset, tmp_path / "data", case == "empty test split")
+    elif case == "not a data set":
+        data = tmp_path
+    else:
+        extra = ["--probe-frames", "3"]
+    out = tmp_path / "out"
+    code = main(["diagnose", "--run", str(run), "--data", str(data), "--out", str(out), *extra])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "error" in err
+    assert not out.exists()
+
+
+def test_options_are_checked():
+    with pytest.raises(UserError, match="--pairs"):
+        DiagnoseOptions(pairs=1).check()
