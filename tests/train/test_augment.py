@@ -167,3 +167,13 @@ def test_mid_epoch_resume_with_augmentation_is_exact(tiny_dataset, tmp_path):
             for r in (reference, tmp_path / "interrupted"))
     assert state_equal(a["model"], b["model"])
     assert _metrics(reference) == _metrics(tmp_path / "interrupted")
+
+
+def test_sequence_method_trains_with_augmentation(tiny_dataset, tmp_path):
+    def planet(name: str, **train_fields: object):
+        cfg = quick_config("planet", **train_fields)
+        cfg.model.sequence_length = 3  # the tiny trajectories have 5 actions
+        return train(cfg, tiny_dataset, tmp_path / name)
+
+    off, on_a, on_b = planet("off"), planet("a", augment_shift=4), planet("b", augment_shift=4)
+    assert _metrics(on_a) == _metrics(on_b) != _metrics(off)
