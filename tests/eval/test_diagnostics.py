@@ -68,10 +68,11 @@ def test_probe_recovers_a_linear_map_and_finds_nothing_in_noise():
 def test_ridge_dual_form_equals_the_primal_solution():
     rng = np.random.default_rng(3)
     x, y = rng.normal(size=(20, 60)), rng.normal(size=(20, 4))  # D > N: the dual branch
-    probe = fit_ridge(x, y, 0.5)
+    probe, other = fit_ridge(x, y, (0.5, 2.0))
     xs = (x - x.mean(0)) / x.std(0)
     primal = np.linalg.solve(xs.T @ xs + 0.5 * 20 * np.eye(60), xs.T @ (y - y.mean(0)))
     np.testing.assert_allclose(probe.weights, primal, rtol=1e-8, atol=1e-10)
+    assert other.alpha == 2.0 and not np.allclose(other.weights, primal)
 
 
 def test_r2_pooled():

@@ -135,8 +135,9 @@ class RidgeProbe:
             + self.y_mean
 
 
-def fit_ridge(x: np.ndarray, y: np.ndarray, alpha: float) -> RidgeProbe:
-    """Closed-form ridge, min |Xw - y|² / N + alpha |w|², on standardised inputs.
+def fit_ridge(x: np.ndarray, y: np.ndarray, alphas: tuple[float, ...]) -> list[RidgeProbe]:
+    """Closed-form ridge, min |Xw - y|² / N + alpha |w|² on standardised inputs, one probe
+    per alpha (the Gram matrix is formed once for all of them).
 
     Solved in the smaller of the two equivalent forms: (XᵀX + αN I)⁻¹ Xᵀy when D <= N,
     Xᵀ(XXᵀ + αN I)⁻¹ y otherwise (an image latent has D = 12,288 and N ~ 2,000).
@@ -148,12 +149,13 @@ def fit_ridge(x: np.ndarray, y: np.ndarray, alpha: float) -> RidgeProbe:
     x_scale[x_scale == 0] = 1.0
     xs, yc = (x - x_mean) / x_scale, y - y_mean
     n, d = xs.shape
-    penalty = alpha * n
     if d <= n:
-        weights = np.linalg.solve(xs.T @ xs + penalty * np.eye(d), xs.T @ yc)
+        gram, rhs = xs.T @ xs, xs.T @ yc
+        weights = [np.linalg.solve(gram + alpha * n * np.eye(d), rhs) for alpha in alphas]
     else:
-        weights = xs.T @ np.linalg.solve(xs @ xs.T + penalty * np.eye(n), yc)
-    return RidgeProbe(x_mean, x_scale, y_mean, weights, alpha)
+        gram = xs @ xs.T
+        weights = [xs.T @ np.linalg.solve(gram + alpha * n * np.eye(n), yc) for alpha in alphas]
+    return [RidgeProbe(x_mean, x_scale, y_mean, w, alpha) for w, alpha in zip(weights, alphas)]
 
 
 def fit_probe(x: np.ndarray, y: np.ndarray, rng: np.random.Generator,
@@ -167,12 +169,11 @@ def fit_probe(x: np.ndarray, y: np.ndarray, rng: np.random.Generator,
     perm = rng.permutation(n)
     n_val = max(1, round(n * VALIDATION_FRACTION))
     val, fit = perm[:n_val], perm[n_val:]
-    scores = {}
-    for alpha in alphas:
-        scores[repr(alpha)] = r2_pooled(y[val], fit_ridge(x[fit], y[fit], alpha).predict(x[val]))
+    scores = {repr(p.alpha): r2_pooled(y[val], p.predict(x[val]))
+              for p in fit_ridge(x[fit], y[fit], alphas)}
     finite = {a: s for a, s in scores.items() if math.isfinite(s)}
     best = float(max(finite, key=finite.get)) if finite else alphas[-1]
-    return fit_ridge(x, y, best), scores
+    return fit_ridge(x, y, (best,))[0], scores
 
 
 # ---- the model on data set frames ---------------------------------------------------------
