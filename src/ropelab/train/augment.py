@@ -23,7 +23,7 @@ from ropelab.config import TrainConfig
 from ropelab.utils.errors import UserError
 
 PAIR_MODES = ("same", "independent")
-IMAGE_KEYS = ("obs", "next_obs")  # the uint8 image entries of transition and sequence batches
+IMAGE_KEYS = ("obs", "next_obs")  # the uint8 images of a transition batch (sequences: obs)
 MAX_SHIFT = 31  # a shift of half a 64-pixel image or more can move the rope out of view
 
 
@@ -69,15 +69,14 @@ def augment_batch(batch: dict[str, Tensor], shift: int, pairs: str,
     """
     if shift == 0:
         return batch
-    keys = [k for k in IMAGE_KEYS if k in batch]
-    sequence = batch[keys[0]].dim() == 5
-    frames = torch.stack([batch[k] for k in keys], 1) if not sequence else batch[keys[0]]
-    rows, count = frames.shape[:2]
-    offsets = draw_offsets(rows, count, shift, pairs, generator).reshape(-1, 2)
-    shifted = shift_images(frames.flatten(0, 1), offsets, shift).view(frames.shape)
     out = dict(batch)
-    if sequence:
-        out[keys[0]] = shifted
-    else:
-        out.update({k: shifted[:, i].contiguous() for i, k in enumerate(keys)})
+    obs = batch["obs"]
+    if obs.dim() == 5:  # sequence windows: the frames of a row are consecutive
+        offsets = draw_offsets(obs.shape[0], obs.shape[1], shift, pairs, generator)
+        out["obs"] = shift_images(obs.flatten(0, 1), offsets.reshape(-1, 2), shift).view(
+            obs.shape)
+    else:  # each image entry shifted by itself: stacking them would cost a copy of the batch
+        keys = [k for k in IMAGE_KEYS if k in batch]
+        offsets = draw_offsets(obs.shape[0], len(keys), shift, pairs, generator)
+        out.update({k: shift_images(batch[k], offsets[:, i], shift) for i, k in enumerate(keys)})
     return out
