@@ -158,6 +158,7 @@ class EvalConfig:
     workers: int = 0  # episode worker processes; 0 means all cores
     oracle_candidates: int = 100  # K for the (expensive) oracle controller
     oracle_cem_horizon: int = 3  # the oracle_cem controller: CEM over this many true-sim steps
+    oracle_cem_iterations: int = 1  # its CEM rounds (each simulates K x horizon drags)
     dr: bool = False  # draw the evaluation episodes under domain randomization
 
 

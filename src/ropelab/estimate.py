@@ -182,7 +182,7 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
                    "oracle": executed + e.oracle_candidates * cal.action_s,
                    # K sequences of H simulated actions per search round
                    "oracle_cem": executed + e.oracle_candidates * e.oracle_cem_horizon
-                   * (1 + p.cem_iterations) * cal.action_s}
+                   * (1 + e.oracle_cem_iterations) * cal.action_s}
     # rows: (label, method, plan settings, whether it trains a run of its own)
     rows = [(m, m, p, True) for m in cfg.study.methods]
     for label, overrides in cfg.study.variants.items():

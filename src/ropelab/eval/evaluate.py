@@ -116,8 +116,8 @@ def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
 
 def _oracle_records(cfg: Config, eset: EpisodeSet, cache_dir: Path, keep: set[str],
                     progress: bool, name: str = "oracle") -> list[dict[str, Any]]:
-    search = ({"horizon": cfg.eval.oracle_cem_horizon, "cem": [cfg.plan.cem_iterations,
-                                                              cfg.plan.cem_elites]}
+    search = ({"horizon": cfg.eval.oracle_cem_horizon,
+               "cem": [cfg.eval.oracle_cem_iterations, cfg.plan.cem_elites]}
               if name == "oracle_cem" else {})
     key = config_hash({"digest": eset.digest, "k": cfg.eval.oracle_candidates,
                        "actions": cfg.plan.actions, **search})

@@ -15,7 +15,8 @@ candidates, and `random` executes the first candidate the others would have scor
   after the action: the bound for a greedy one-step planner with a perfect model. It needs
   the goal's link positions, so it exists only for episodes whose goal state is known.
   `oracle_cem` is the same with the learned planners' multi-step search (`search_sequence`:
-  K sequences of `eval.oracle_cem_horizon` actions, `plan.cem_iterations` CEM rounds, each
+  K sequences of `eval.oracle_cem_horizon` actions, `eval.oracle_cem_iterations` CEM rounds
+  keeping `plan.cem_elites` elites, each
   sequence simulated from the current state, the first action executed): the bound for that
   planner with a perfect model, which separates what the planner can do from what the model
   gets wrong.
@@ -155,7 +156,7 @@ def build_controller(name_or_run: str | Path, plan: PlanConfig, eval_cfg: EvalCo
             return NoopController()
         if name_or_run == "oracle_cem":
             oracle = OracleController(eval_cfg.oracle_candidates, eval_cfg.oracle_cem_horizon,
-                                      plan.cem_iterations, plan.cem_elites)
+                                      eval_cfg.oracle_cem_iterations, plan.cem_elites)
             oracle.name = "oracle_cem"
             return oracle
         return OracleController(eval_cfg.oracle_candidates)

@@ -1,0 +1,37 @@
+# Beyond the paper: what makes a rope representation plan well. quick's data, training, plan
+# and evaluation settings (no DR), so run it in a copy of a finished quick study to reuse every
+# quick stage of the no-DR condition:
+#   cp -r study-quick study-beyond && ropelab reproduce --profile beyond --out study-beyond
+# Extra rows: multi-step CEM planning (horizon 3 and 5), random-shift augmentation (±4 px, one
+# shift per transition pair, or one per frame), and `oracle_cem`, the oracle with a CEM search
+# over 3 true-simulator actions, which separates what the planner can do from what the model
+# gets wrong. Every row runs the same 30 episodes per goal.
+data:
+  trajectories: 800
+  length: 10
+  test_trajectories: 80
+train:
+  epochs: 5
+  batch_size: 128
+plan:
+  candidates: 100
+  actions: 20
+eval:
+  episodes: 30
+  oracle_candidates: 20
+study:
+  dr: false
+  methods: ["ours", "cfm", "visual_forward"]
+  controllers: ["random", "noop", "oracle", "oracle_cem"]
+  seeds: [0, 1, 2]
+  single_seed_methods: ["visual_forward", "ours cem h5", "cfm cem h5",
+                        "ours shift4 independent"]
+  variants:
+    ours cem h3: ["model.method=ours", "plan.horizon=3", "plan.optimizer=cem"]
+    ours cem h5: ["model.method=ours", "plan.horizon=5", "plan.optimizer=cem"]
+    cfm cem h3: ["model.method=cfm", "plan.horizon=3", "plan.optimizer=cem"]
+    cfm cem h5: ["model.method=cfm", "plan.horizon=5", "plan.optimizer=cem"]
+    ours shift4: ["model.method=ours", "train.augment_shift=4"]
+    ours shift4 independent: ["model.method=ours", "train.augment_shift=4",
+                              "train.augment_pairs=independent"]
+    cfm shift4: ["model.method=cfm", "train.augment_shift=4"]
