@@ -23,6 +23,7 @@ study:
   dr: false
   methods: ["ours", "cfm", "visual_forward"]
   controllers: ["random", "noop", "oracle", "oracle_cem"]
+  diagnostics: true     # a table of representation diagnostics per run (~20 s each)
   seeds: [0, 1, 2]
   single_seed_methods: ["visual_forward", "ours cem h5", "cfm cem h5",
                         "ours shift4 independent"]

@@ -76,7 +76,8 @@ def test_table_rows_come_from_the_methods_run():
 SEEDED = ["study.methods=[cfm]", "study.controllers=[noop,oracle]", "study.dr=false",
           "study.seeds=[0,1]", "eval.goals=[90,random]", "eval.workers=1", "data.workers=1",
           'study.variants={"cfm cem h2": [model.method=cfm, plan.horizon=2, plan.optimizer=cem,'
-          ' plan.cem_elites=2]}', "study.single_seed_methods=[cfm cem h2]"]
+          ' plan.cem_elites=2]}', "study.single_seed_methods=[cfm cem h2]",
+          "study.diagnostics=true"]
 
 
 @pytest.fixture(scope="module")
@@ -115,6 +116,9 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     assert "| G | 90° | 0° | 135° | 45° | random | all |" in md and "| cfm − noop |" in md
     assert "| cfm − oracle |" in md
     assert "Planning trace, actions 1–5" in md and "| cfm | 0." in md
+    assert "Representation diagnostics (no planner" in md and "| method | random pairs ρ" in md
+    # the plan-only variant reuses cfm's seed-0 run, and so its diagnostics
+    assert len(list((seeded_study / "diagnostics" / "nodr").iterdir())) == 2
 
 
 @pytest.mark.parametrize("variants, message", [

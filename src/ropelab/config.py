@@ -189,6 +189,7 @@ class StudyConfig:
     # "plan.horizon=3", "plan.optimizer=cem"]}. Trained (a run whose model and training
     # settings equal another's is reused) and evaluated like a method, on the same episodes.
     variants: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    diagnostics: bool = False  # also `ropelab diagnose` every run (~20 s each on 2 cores)
 
     def method_seeds(self, method: str) -> tuple[int, ...]:
         """The training seeds `method` runs with in the study."""

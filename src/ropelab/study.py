@@ -163,6 +163,16 @@ class Study:
             out[label].method_config(out[label].model.method)
         return out
 
+    def diagnose(self, label: str, condition: str, data: Path, run: Path, seed: int) -> Path:
+        """Representation diagnostics of a run (eval.diagnostics): no planner involved. Named
+        by the run, so a variant that reuses a run reuses its diagnostics."""
+        from ropelab.eval.diagnostics import diagnose
+
+        path = self.out / "diagnostics" / condition / run.name
+        return self.stage(f"diagnose/{label}/{condition}{seed_suffix(seed, '/')}", path,
+                          lambda resume: diagnose(run, data, path,
+                                                  allow_sim_mismatch=self.allow_sim_mismatch))
+
     def run(self) -> Path:
         """Every stage of the study, then the report."""
         from ropelab.study_report import write_report
@@ -184,13 +194,15 @@ class Study:
             episodes = first_dir / "episodes.json"
             for c in rest:
                 self.evaluate(c, condition, data, controller=c, episodes=episodes)
-            for (m, s), run in runs.items():
-                self.evaluate(m, condition, data, run=run, episodes=episodes, seed=s)
             for label, vcfg in variants.items():
                 for s in self.cfg.study.method_seeds(label):
-                    run = self.train(vcfg.model.method, condition, data, s, vcfg, label)
-                    self.evaluate(label, condition, data, run=run, episodes=episodes, seed=s,
-                                  base=vcfg)
+                    runs[label, s] = self.train(vcfg.model.method, condition, data, s, vcfg,
+                                                label)
+            for (label, s), run in runs.items():
+                self.evaluate(label, condition, data, run=run, episodes=episodes, seed=s,
+                              base=variants.get(label))
+                if self.cfg.study.diagnostics:
+                    self.diagnose(label, condition, data, run, s)
         return write_report(self.out)
 
 

@@ -131,6 +131,36 @@ def settings_line(label: str, row: Row, variants: dict[str, list[str]]) -> str:
     return text
 
 
+DIAGNOSTICS = (("random pairs ρ", ("distance_vs_geom_error", "random", "spearman")),
+               ("near pairs ρ", ("distance_vs_geom_error", "near", "spearman")),
+               ("probe R²", ("probe", "r2_test")),
+               ("one-step probe R²", ("one_step", "probe_r2_predicted")),
+               ("one-step ρ", ("one_step", "spearman")))
+
+
+def _diagnostics_table(study: Path, condition: str, rows: dict[str, Row]) -> str:
+    """One line per method with diagnostics: each quantity's mean over its runs' seeds."""
+    lines = ["| method | " + " | ".join(name for name, _ in DIAGNOSTICS) + " |",
+             "|---|" + "---:|" * len(DIAGNOSTICS)]
+    for label, row in rows.items():
+        found = [read_json(p) for r in row.results if r.get("run")
+                 if (p := study / "diagnostics" / condition / Path(r["run"]).name
+                     / "diagnostics.json").is_file()]
+        if not found:
+            continue
+        cells = []
+        for _, keys in DIAGNOSTICS:
+            values = []
+            for d in found:
+                for k in keys:
+                    d = d.get(k) if isinstance(d, dict) else None
+                if isinstance(d, (int, float)):
+                    values.append(float(d))
+            cells.append(f"{np.mean(values):.2f}" if values else "–")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n" if len(lines) > 2 else ""
+
+
 def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) -> list[str]:
     from ropelab.eval import stats
     from ropelab.eval.report import compare
@@ -201,6 +231,14 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
                   "distance to the goal per action, the true decrease of the geom error, and "
                   "how often the planner chose the smallest drag on offer or predicted no "
                   "gain at all (why planning stalls: docs/results.md).\n", trace_table(traces)]
+    diag = _diagnostics_table(study, condition, {m: rows[m] for m in methods})
+    if diag and full:
+        parts += ["\nRepresentation diagnostics (no planner; held-out test frames, "
+                  "docs/evaluation.md): Spearman rank correlation of the planner's latent "
+                  "distance with the true geom error over random pairs and near pairs (< 1 m), "
+                  "R² of a ridge probe from the latent to the 25 × 2 link positions, and for "
+                  "the one-step prediction the probe's R² and the Spearman correlation; mean "
+                  "over the row's seeds.\n", diag]
     if full:
         from ropelab.eval.report import write_comparison
 
