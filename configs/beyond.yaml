@@ -6,6 +6,11 @@
 # shift per transition pair, or one per frame), and `oracle_cem`, the oracle with a CEM search
 # over 3 true-simulator actions, which separates what the planner can do from what the model
 # gets wrong. Every row runs the same 30 episodes per goal.
+models:                 # beyond the paper, chosen on validation episodes (docs/results.md,
+  planet:               # "Fair baselines"): the rope's pixels weigh more in the reconstruction
+    rope_weight: 10
+  autoencoder:
+    rope_weight: 10
 data:
   trajectories: 800
   length: 10

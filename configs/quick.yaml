@@ -3,6 +3,11 @@
 # times longer), sized so that its tables can answer the paper's questions: three training
 # seeds for the two contrastive methods (Table 3 is ours vs cfm), 30 paired episodes per goal.
 # How the sizes were chosen: docs/results.md ("Profiles").
+models:                 # beyond the paper, chosen on validation episodes (docs/results.md,
+  planet:               # "Fair baselines"): the rope's pixels weigh more in the reconstruction
+    rope_weight: 10
+  autoencoder:
+    rope_weight: 10
 data:
   trajectories: 800     # 8,000 transitions per condition
   length: 10
