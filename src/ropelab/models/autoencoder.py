@@ -25,7 +25,10 @@ Design choices and why:
   falling to ~0.7), so CFM's choice stays.
 - The prediction f(z_t, a_t) is not decoded in the loss (CFM does not): the latent loss alone
   trains f; decoding it is left to the figure, to show what the model predicts.
-- Losses are means over elements (CFM's F.mse_loss), computed in float32 under autocast. The
+- Losses are means over elements (CFM's F.mse_loss), computed in float32 under autocast.
+  Beyond the paper, `rope_weight` > 0 weights the rope pixels of each reconstructed frame up
+  (`losses.pixel_sq_error`, normalised per frame so the 1 : latent_loss_scale balance holds);
+  0, the default, is CFM's plain MSE. The
   encoder's last linear layer and the (tiny) forward model run in float32 with autocast off, as
   in the contrastive methods: an 8-number latent rounded to bf16 would blur planning distances.
 - Planning: latent = z (B, z_dim); predict = f; distance = squared L2 in the latent (CFM ranks
@@ -48,11 +51,11 @@ from ropelab.models.conv import (
     FIGURE_COLUMNS,
     LatentDecoder,
     image_grid,
-    obs_to_signed,
     signed_to_uint8,
 )
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import build_encoder
+from ropelab.models.losses import pixel_sq_error
 from ropelab.task import ACTION_DIM
 
 
@@ -65,6 +68,7 @@ class AutoencoderConfig(MethodConfig):
     dynamics: str = "reparam_w_tanh"  # linear (CFM's script) | mlp | reparam_w_tanh
     hidden: int = 64  # hidden width of MLP dynamics
     latent_loss_scale: float = 1.0  # weight of the latent prediction loss (CFM: 1)
+    rope_weight: float = 0.0  # extra reconstruction weight of rope pixels; 0 = CFM's plain MSE
 
 
 class Autoencoder(WorldModel):
@@ -80,8 +84,9 @@ class Autoencoder(WorldModel):
 
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         obs, next_obs = batch["obs"], batch["next_obs"]
-        z = self.encoder(obs_to_float(torch.cat([obs, next_obs])))  # one conv pass, 2B frames
-        recon = F.mse_loss(self.decoder(z).float(), obs_to_signed(torch.cat([obs, next_obs])))
+        frames = torch.cat([obs, next_obs])
+        z = self.encoder(obs_to_float(frames))  # one conv pass, 2B frames
+        recon = pixel_sq_error(self.decoder(z), frames, self.cfg.rope_weight).mean()
         z_t, z_next = z.float().chunk(2)
         latent = F.mse_loss(self.predict(z_t, batch["action"]), z_next)
         loss = recon + self.cfg.latent_loss_scale * latent

@@ -1,4 +1,7 @@
-"""InfoNCE with the paper's score h(z1, z2) = exp(-||z1 - z2||^2), as pure functions.
+"""The training losses as pure functions: InfoNCE (the contrastive methods) and the optionally
+rope-weighted pixel error (the reconstruction baselines).
+
+InfoNCE with the paper's score h(z1, z2) = exp(-||z1 - z2||^2).
 
 PAPER.md item 5 (the paper's eq. 2 and 4, CFM's form): for a predicted next latent z_pred, its
 positive z_pos and K negatives z_neg_k,
@@ -10,12 +13,28 @@ log_softmax([s_pos, s_neg_1..K]), computed with logsumexp so that far-apart late
 -1e4) neither underflow nor give NaN. Squared distances are formed from explicit differences in
 float32, not from the expansion |a|^2 - 2ab + |b|^2 (CFM's), which cancels catastrophically when
 latents are close. Any autocast dtype of the inputs is undone here.
+
+The rope-weighted pixel error (`pixel_sq_error`, beyond the paper). The rope covers a few per
+cent of a 64x64 frame, so a plain per-pixel loss is almost all table: a decoder that paints the
+table and blurs the rope away has already removed most of it, and its latent need not hold the
+rope at all. With `rope_weight` w > 0 each pixel's squared error is weighted by
+1 + w * mask(target), mask = the target frame's rope pixels (`rope_pixel_mask`), and the weights
+are divided by their mean over that frame: every frame keeps its total weight of one per
+pixel. Why normalise per frame: Adam is blind to a constant loss scale, but not to the
+balance between the reconstruction and the methods' other terms (PlaNet's KL and its free
+nats, the autoencoder's latent loss), which a weighted sum would tilt by up to 1 + w * (rope
+fraction); normalised, w only moves weight from table to rope pixels and those balances stay
+the paper's, so w can be compared at the same lr. A frame without rope pixels keeps the plain
+loss. w = 0 is the paper's plain loss, computed by exactly the same operations.
 """
 
 from __future__ import annotations
 
 import torch
 from torch import Tensor
+
+from ropelab.models.conv import obs_to_signed
+from ropelab.task import ROPE_RGB_THRESHOLD
 
 
 def info_nce_logits(z_pred: Tensor, z_pos: Tensor, z_neg: Tensor,
@@ -56,3 +75,37 @@ def info_nce_with_accuracy(z_pred: Tensor, z_pos: Tensor, z_neg: Tensor,
 def info_nce(z_pred: Tensor, z_pos: Tensor, z_neg: Tensor) -> Tensor:
     """InfoNCE loss (see the module docstring); z_neg is (B, K, D) per sample or (K, D) shared."""
     return info_nce_with_accuracy(z_pred, z_pos, z_neg)[0]
+
+
+def rope_pixel_mask(frames_uint8: Tensor) -> Tensor:
+    """bool (B, H, W): the rope pixels of (B, H, W, 3) uint8 frames, `ropelab.task.rope_mask`.
+
+    The planner's own rule (every channel above 150). It holds under domain randomization,
+    because the randomizer keeps the rope's colour and light above the threshold and the
+    table's below it (`ropelab.sim.actions`), so the mask needs no knowledge of the DR draw.
+    """
+    return (frames_uint8[..., :3] > ROPE_RGB_THRESHOLD).all(dim=-1)
+
+
+def rope_pixel_weights(frames_uint8: Tensor, rope_weight: float) -> Tensor:
+    """float32 (B, 1, H, W) weights 1 + rope_weight * mask, divided by their mean per frame.
+
+    Shaped to broadcast over the channels of an NCHW error (module docstring: why per frame).
+    """
+    weights = 1.0 + rope_weight * rope_pixel_mask(frames_uint8).float()
+    return (weights / weights.mean(dim=(1, 2), keepdim=True)).unsqueeze(1)
+
+
+def pixel_sq_error(pred: Tensor, target_uint8: Tensor, rope_weight: float = 0.0) -> Tensor:
+    """float32 (B, 3, H, W) squared error of pred (B, 3, H, W) in [-1, 1] against target frames.
+
+    The target is (B, H, W, 3) uint8, converted with CFM's normalisation (`obs_to_signed`); the
+    error is float32 whatever the autocast dtype of `pred`. rope_weight > 0 weights each pixel
+    by `rope_pixel_weights` of the target (module docstring); 0 is the plain squared error.
+    """
+    if rope_weight < 0:
+        raise ValueError(f"rope_weight must be >= 0, got {rope_weight}")
+    error = (pred.float() - obs_to_signed(target_uint8)).square()
+    if rope_weight == 0:
+        return error
+    return error * rope_pixel_weights(target_uint8, rope_weight)

@@ -68,6 +68,7 @@ from ropelab.models.conv import (
     obs_to_signed,
     signed_to_uint8,
 )
+from ropelab.models.losses import pixel_sq_error
 from ropelab.task import ACTION_DIM
 
 
@@ -82,6 +83,7 @@ class PlanetConfig(MethodConfig):
     state_dim: int = 30  # stochastic state (PlaNet; CFM --state-size)
     hidden_dim: int = 200  # width of the prior / posterior MLPs (PlaNet)
     min_std: float = 0.1  # std floor of prior and posterior (PlaNet; CFM planet_models.py)
+    rope_weight: float = 0.0  # extra reconstruction weight of rope pixels; 0 = PlaNet's loss
 
 
 def _gaussian(params: Tensor, min_std: float) -> tuple[Tensor, Tensor]:
@@ -198,8 +200,9 @@ class PlaNet(WorldModel):
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         obs, action = batch["obs"], batch["action"]  # (B, T+1, 64, 64, 3), (B, T, 4)
         f = self._filter(self._embed(obs), action, sample=True)
-        target = obs_to_signed(obs.flatten(0, 1)).reshape(*obs.shape[:2], 3, *obs.shape[2:4])
-        recon = (self._decode(f["h"], f["s"]).float() - target).square().sum((2, 3, 4)).mean()
+        pred = self._decode(f["h"], f["s"]).flatten(0, 1)  # (B (T+1), 3, 64, 64)
+        error = pixel_sq_error(pred, obs.flatten(0, 1), self.cfg.rope_weight)
+        recon = error.sum((1, 2, 3)).mean()
         kl = gaussian_kl(f["mq"], f["sq"], f["mp"], f["sp"])  # (B, T+1)
         kl_loss = kl.clamp(min=self.cfg.free_nats).mean()
         loss = recon + self.cfg.kl_scale * kl_loss

@@ -10,20 +10,22 @@ Design choices and why:
 - Target: the next image itself, not the difference o_{t+1} - o_t: CFM's default
   (`learn_delta` off) and the version the paper's table reports.
 - Loss: per-pixel MSE on images in [-1, 1] (CFM's), computed in float32 whatever the autocast
-  dtype, so bf16 training does not round the loss.
+  dtype, so bf16 training does not round the loss. Beyond the paper, `rope_weight` > 0 weights
+  the rope pixels of the target image up (`losses.pixel_sq_error`; 0, the default, is CFM's).
 - Planning: the "latent" is the image (float (B, 3, 64, 64) in [-1, 1]); `predict` is the
   network; `distance` is the per-sample pixel MSE to the goal image. CFM ranks candidates by the
   L2 norm of the same difference (cfm/evaluate_planning.py), which orders them identically.
 - Figure: rows o_t, true o_{t+1}, predicted o_{t+1}, so a copy-the-input model (a common failure
   when the rope moves little) is visible at a glance.
-- No settings of its own (the network is CFM's, fixed): its config is `MethodConfig`.
+- Settings: only the loss's `rope_weight` (the network is CFM's, fixed).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import Tensor
 
 from ropelab.config import MethodConfig
@@ -35,19 +37,29 @@ from ropelab.models.conv import (
     obs_to_signed,
     signed_to_uint8,
 )
+from ropelab.models.losses import pixel_sq_error
 from ropelab.task import ACTION_DIM
+
+
+@dataclass
+class VisualForwardConfig(MethodConfig):
+    """Settings of the visual forward baseline (module docstring)."""
+
+    rope_weight: float = 0.0  # extra loss weight of rope pixels; 0 = CFM's plain MSE
 
 
 class VisualForward(WorldModel):
     """Next-image prediction; plans by pixel distance between predicted and goal images."""
 
-    def __init__(self, cfg: MethodConfig) -> None:
+    config_class = VisualForwardConfig
+
+    def __init__(self, cfg: VisualForwardConfig) -> None:
         super().__init__(cfg)
         self.net = PixelForwardNet(ACTION_DIM)
 
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         pred = self.net(obs_to_signed(batch["obs"]), batch["action"])
-        loss = F.mse_loss(pred.float(), obs_to_signed(batch["next_obs"]))
+        loss = pixel_sq_error(pred, batch["next_obs"], self.cfg.rope_weight).mean()
         return loss, {"pixel_mse": loss.item()}
 
     def encode(self, obs_uint8: Tensor) -> Tensor:
