@@ -13,7 +13,6 @@ import torch
 
 from ropelab.data.datasets import TransitionDataset, dataset_for
 from ropelab.models.conv import GRID_GAP_PX, image_grid
-from ropelab.models.planet import gaussian_kl
 from ropelab.models.registry import build_method
 
 BASELINES = ("visual_forward", "autoencoder", "planet")
@@ -164,33 +163,3 @@ def test_planet_shared_goal_posterior_equals_the_full_one():
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
     per_row = model.rssm.posterior_shared(belief, embed.expand(100, -1))  # (K, E) works too
     torch.testing.assert_close(per_row[0], full[0], rtol=1e-5, atol=1e-5)
-
-
-@pytest.mark.parametrize("alpha", [0.5, 0.8])
-def test_planet_kl_balance_keeps_the_value_and_splits_the_gradient(alpha):
-    """DreamerV2 balancing: the same KL value; the prior gets alpha, the posterior 1 - alpha of
-    the plain KL's gradient; frames under the free nats give no gradient either way."""
-    gen = torch.Generator().manual_seed(0)
-    b, t, s = 4, 3, 30
-
-    f = {}
-    for mean, std in (("mq", "sq"), ("mp", "sp")):
-        f[mean] = torch.randn(b, t, s, generator=gen)
-        f[std] = 0.1 + torch.rand(b, t, s, generator=gen)
-    f["mq"][0] = f["mp"][0]  # batch row 0: posterior = prior, KL 0 < free nats
-    f["sq"][0] = f["sp"][0]
-    grads, values = {}, {}
-    for balance in (0.0, alpha):
-        model = build_method("planet", kl_balance=balance, free_nats=3.0)
-        leaves = {k: v.clone().requires_grad_(True) for k, v in f.items()}
-        kl = gaussian_kl(leaves["mq"], leaves["sq"], leaves["mp"], leaves["sp"])
-        value = model._kl_loss(kl, leaves)
-        value.backward()
-        values[balance], grads[balance] = value.item(), {k: v.grad for k, v in leaves.items()}
-    assert values[alpha] == pytest.approx(values[0.0], rel=1e-6)
-    for key, share in (("mp", alpha), ("sp", alpha), ("mq", 1 - alpha), ("sq", 1 - alpha)):
-        torch.testing.assert_close(grads[alpha][key], share * grads[0.0][key],
-                                   rtol=1e-5, atol=1e-7)
-        assert grads[0.0][key].abs().sum() > 0 and torch.all(grads[alpha][key][0] == 0)
-    with pytest.raises(ValueError):
-        build_method("planet", kl_balance=1.0)

@@ -29,18 +29,6 @@ Design choices and why:
   CFM's script) on images in [-1, 1] (CFM's normalisation); free nats applied per frame and
   sample to the KL summed over state dimensions (PlaNet, CFM). No latent overshooting (off in
   CFM's script, and a one-step planner never rolls the prior further than one step).
-- Rope weighting (beyond the paper): `rope_weight` > 0 weights the rope pixels of each target
-  frame up (`losses.pixel_sq_error`, normalised per frame, so the summed reconstruction keeps
-  its scale against the KL and the free nats); 0, the default, is PlaNet's unit-variance
-  Gaussian.
-- KL balancing (beyond the paper; Hafner et al. 2021, DreamerV2), `kl_balance` = alpha in
-  (0, 1): the KL term becomes alpha * KL(sg(q) || p) + (1 - alpha) * KL(q || sg(p)), each part
-  with the free nats per frame. Same value, but the gradient trains the prior alpha / (1 - alpha)
-  times harder than it pulls the posterior towards it. It is here because the one-step planner
-  scores every candidate with the *prior* p(s' | h'), and at the quick budget the plain KL stays
-  under the free nats (a mean of ~2 nats per frame, measured), so only the few frames above
-  them train the prior at all; lowering `free_nats` gives it a gradient, and balancing keeps
-  that gradient from mostly erasing what the posterior learned. 0, the default, is PlaNet's.
 - Under bf16 autocast only the convs (encoder, decoder: nearly all the compute) run in bf16. The
   RSSM (GRU and MLPs, cheap) runs in float32 with autocast off, so rounding cannot accumulate
   along the sequence or blur the planner's state distances; losses and the KL are float32.
@@ -96,7 +84,6 @@ class PlanetConfig(MethodConfig):
     hidden_dim: int = 200  # width of the prior / posterior MLPs (PlaNet)
     min_std: float = 0.1  # std floor of prior and posterior (PlaNet; CFM planet_models.py)
     rope_weight: float = 0.0  # extra reconstruction weight of rope pixels; 0 = PlaNet's loss
-    kl_balance: float = 0.0  # 0 = PlaNet's KL; in (0, 1): DreamerV2's balance alpha (0.8)
 
 
 def _gaussian(params: Tensor, min_std: float) -> tuple[Tensor, Tensor]:
@@ -172,8 +159,6 @@ class PlaNet(WorldModel):
     data_kind = "sequence"
 
     def __init__(self, cfg: PlanetConfig) -> None:
-        if not 0.0 <= cfg.kl_balance < 1.0:
-            raise ValueError(f"kl_balance must be in [0, 1), got {cfg.kl_balance}")
         super().__init__(cfg)
         self.encoder = PlanetEncoder()
         self.embed_dim = PlanetEncoder.embed_dim
@@ -219,21 +204,9 @@ class PlaNet(WorldModel):
         error = pixel_sq_error(pred, obs.flatten(0, 1), self.cfg.rope_weight)
         recon = error.sum((1, 2, 3)).mean()
         kl = gaussian_kl(f["mq"], f["sq"], f["mp"], f["sp"])  # (B, T+1)
-        kl_loss = self._kl_loss(kl, f)
+        kl_loss = kl.clamp(min=self.cfg.free_nats).mean()
         loss = recon + self.cfg.kl_scale * kl_loss
         return loss, {"recon": recon.item(), "kl": kl.mean().item()}
-
-    def _kl_loss(self, kl: Tensor, f: dict[str, Tensor]) -> Tensor:
-        """The KL term with free nats per frame, balanced when `kl_balance` > 0 (module doc)."""
-        free = self.cfg.free_nats
-        alpha = self.cfg.kl_balance
-        if alpha == 0:
-            return kl.clamp(min=free).mean()
-        mq, sq, mp, sp = f["mq"], f["sq"], f["mp"], f["sp"]
-        train_prior = gaussian_kl(mq.detach(), sq.detach(), mp, sp)
-        train_posterior = gaussian_kl(mq, sq, mp.detach(), sp.detach())
-        return (alpha * train_prior.clamp(min=free).mean()
-                + (1 - alpha) * train_posterior.clamp(min=free).mean())
 
     # ---- planning interface --------------------------------------------------------------
     def _split(self, latent: Tensor) -> tuple[Tensor, Tensor, Tensor]:
