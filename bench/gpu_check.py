@@ -52,6 +52,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "src")]  # bench.common; ropelab without i
 
 from bench.common import machine  # noqa: E402
 from ropelab.config import Config, load_profile  # noqa: E402
+from ropelab.estimate import synthetic_batch  # noqa: E402
 from ropelab.train import distributed, rundir  # noqa: E402
 from ropelab.train.checkpoint import checkpoint_path, load_checkpoint  # noqa: E402
 from ropelab.train.loop import _StopSignal, _to, _Trainer, train  # noqa: E402
@@ -71,20 +72,6 @@ DATA_LENGTH = 10  # actions per collected trajectory (paper)
 def _sync(device: torch.device) -> None:
     if device.type == "cuda":
         torch.cuda.synchronize(device)
-
-
-def synthetic_batch(model: Any, rows: int, seed: int = 0) -> dict[str, torch.Tensor]:
-    """A CPU batch of `rows` of the shape the method's data set view yields (uint8 images)."""
-    gen = torch.Generator().manual_seed(seed)
-    img = (64, 64, 3)
-    if model.data_kind == "sequence":
-        t = model.sequence_length()
-        return {"obs": torch.randint(0, 256, (rows, t + 1, *img), dtype=torch.uint8,
-                                     generator=gen),
-                "action": torch.rand(rows, t, 4, generator=gen) * 2 - 1}
-    return {"obs": torch.randint(0, 256, (rows, *img), dtype=torch.uint8, generator=gen),
-            "next_obs": torch.randint(0, 256, (rows, *img), dtype=torch.uint8, generator=gen),
-            "action": torch.rand(rows, 4, generator=gen) * 2 - 1}
 
 
 def time_method(cfg: Config, data: Path, run_dir: Path, device: torch.device, steps: int,

@@ -14,11 +14,15 @@ TINY = ["study.methods=[cfm]", "study.controllers=[noop]", "study.dr=false",
         "eval.goals=[90,random]", "eval.workers=1", "data.workers=1"]
 
 
+def _smoke_study(tmp_path_factory, name: str, overrides: list[str]):
+    out = tmp_path_factory.mktemp(name)
+    reproduce("smoke", out, overrides)
+    return out
+
+
 @pytest.fixture(scope="module")
 def tiny_study(tmp_path_factory):
-    out = tmp_path_factory.mktemp("study")
-    reproduce("smoke", out, TINY)
-    return out
+    return _smoke_study(tmp_path_factory, "study", TINY)
 
 
 def test_study_writes_report_with_table_and_timings(tiny_study):
@@ -82,9 +86,7 @@ SEEDED = ["study.methods=[cfm]", "study.controllers=[noop,oracle]", "study.dr=fa
 
 @pytest.fixture(scope="module")
 def seeded_study(tmp_path_factory):
-    out = tmp_path_factory.mktemp("seeded")
-    reproduce("smoke", out, SEEDED)
-    return out
+    return _smoke_study(tmp_path_factory, "seeded", SEEDED)
 
 
 def test_each_seed_is_a_stage_and_a_run(seeded_study):

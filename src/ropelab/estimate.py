@@ -20,6 +20,7 @@ import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -85,6 +86,23 @@ def _calibrate_physics(sim: SimConfig) -> tuple[float, float, float]:
     return reset_s, action_s, render_s
 
 
+def synthetic_batch(model: Any, rows: int, seed: int = 0) -> dict[str, Any]:
+    """A CPU batch of `rows` of the shape the method's data set view yields (random uint8
+    images: a step's cost does not depend on what the images show)."""
+    import torch
+
+    gen = torch.Generator().manual_seed(seed)
+    img = (64, 64, 3)
+    if model.data_kind == "sequence":
+        t = model.sequence_length()
+        return {"obs": torch.randint(0, 256, (rows, t + 1, *img), dtype=torch.uint8,
+                                     generator=gen),
+                "action": torch.rand(rows, t, 4, generator=gen) * 2 - 1}
+    return {"obs": torch.randint(0, 256, (rows, *img), dtype=torch.uint8, generator=gen),
+            "next_obs": torch.randint(0, 256, (rows, *img), dtype=torch.uint8, generator=gen),
+            "action": torch.rand(rows, 4, generator=gen) * 2 - 1}
+
+
 def _calibrate_method(method: str, batch_size: int, precision: str,
                       candidates: int) -> tuple[float, float, str]:
     """(train step s, planning s per action, dtype name) of an untrained `method`."""
@@ -103,19 +121,7 @@ def _calibrate_method(method: str, batch_size: int, precision: str,
     keep_freed_memory()  # as the trainer runs on CPU
     torch.manual_seed(0)
     model = build_method(method).to(memory_format=torch.channels_last)
-    gen = torch.Generator().manual_seed(0)
-    rows = batch_rows(model, batch_size)
-    if model.data_kind == "sequence":
-        T = model.sequence_length()
-        batch = {"obs": torch.randint(0, 256, (rows, T + 1, 64, 64, 3), dtype=torch.uint8,
-                                      generator=gen),
-                 "action": torch.rand(rows, T, 4, generator=gen) * 2 - 1}
-    else:
-        batch = {"obs": torch.randint(0, 256, (rows, 64, 64, 3), dtype=torch.uint8,
-                                      generator=gen),
-                 "action": torch.rand(rows, 4, generator=gen) * 2 - 1,
-                 "next_obs": torch.randint(0, 256, (rows, 64, 64, 3), dtype=torch.uint8,
-                                           generator=gen)}
+    batch = synthetic_batch(model, batch_rows(model, batch_size))
     loss_fn, opt = LossModule(model), torch.optim.Adam(model.parameters(), lr=1e-4)
 
     def step() -> None:

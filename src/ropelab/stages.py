@@ -23,18 +23,13 @@ def run_collect(cfg: Config, out: Path, resume: bool = False) -> Path:
 
 def run_verify(data: Path) -> None:
     """Verify every shard; raise UserError listing the problems if any."""
-    from ropelab.data.verify import verify
-
     from ropelab.data import storage
+    from ropelab.data.verify import verify
 
     problems = verify(Path(data))
     if problems:
         raise UserError(f"{data}: {len(problems)} problem(s): " + "; ".join(problems))
-    manifest = storage.read_manifest(Path(data))
-    made, have = storage.collected_mujoco(manifest), storage.installed_mujoco()
-    sim_id = (manifest.get("simulator") or {}).get("sim_config_id", "unrecorded")
-    note = "" if made == have else f"; this install runs MuJoCo {have}: a mismatch"
-    print(f"{data}: ok (collected with MuJoCo {made}, sim config {sim_id}{note})")
+    print(f"{data}: ok ({storage.describe_simulator(storage.read_manifest(Path(data)))})")
 
 
 def run_show(data: Path, out: Path, samples: int = 32, seed: int = 0) -> Path:
@@ -44,7 +39,7 @@ def run_show(data: Path, out: Path, samples: int = 32, seed: int = 0) -> Path:
     return show(Path(data), Path(out), n=samples, seed=seed)
 
 
-def run_doctor(estimate: bool = True) -> dict:
+def run_doctor() -> dict:
     """Print the rendering backend, versions, a test render, the CPU and whether it runs bf16
     natively, and (after a few seconds of calibration) the demo's and quick's wall time."""
     import torch
@@ -64,7 +59,7 @@ def run_doctor(estimate: bool = True) -> dict:
     lines = [f"bf16: {'native' if report['bf16_native'] else 'not native'} on {report['cpu']} "
              f"-> training and planning run in {report['autocast']} "
              f"({report['torch_threads']} torch threads, {report['cpu_count']} cores)"]
-    if estimate and report.get("render_ok"):
+    if report.get("render_ok"):
         from ropelab import estimate as est
         from ropelab.study import resolve_profile
 

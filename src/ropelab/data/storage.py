@@ -147,6 +147,14 @@ def check_simulator(record: dict[str, Any], where: Path | str, allow: bool = Fal
     log.warning(f"{msg}; continuing because of --allow-sim-mismatch")
 
 
+def describe_simulator(record: dict[str, Any]) -> str:
+    """"collected with MuJoCo X, sim config ID" (and the mismatch, if the install differs)."""
+    made, have = collected_mujoco(record), installed_mujoco()
+    sim_id = (record.get("simulator") or {}).get("sim_config_id", "unrecorded")
+    note = "" if made in (None, have) else f"; this install runs MuJoCo {have}: a mismatch"
+    return f"collected with MuJoCo {made}, sim config {sim_id}{note}"
+
+
 def check_dataset_simulator(root: Path, allow: bool = False) -> None:
     """`check_simulator` for data set `root`'s manifest."""
     check_simulator(read_manifest(root), Path(root) / MANIFEST, allow)
