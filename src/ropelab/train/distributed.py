@@ -63,9 +63,17 @@ def setup(device_name: str) -> tuple[DistInfo, torch.device]:
     return info, device
 
 
-def teardown(info: DistInfo) -> None:
-    """Destroy the process group if `setup` made it."""
+def teardown(info: DistInfo, finished: bool) -> None:
+    """Destroy the process group if `setup` made it.
+
+    After a run that finished, the ranks first meet at a barrier: rank 0 still writes its last
+    checkpoint and figures while the others are done, and a rank that destroyed its gloo group
+    and exited meanwhile was once seen to abort in CI ("terminate called without an active
+    exception"). After an error there is no barrier: the other ranks may never reach it.
+    """
     if info.owns_group and dist.is_initialized():
+        if finished:
+            dist.barrier()
         dist.destroy_process_group()
 
 

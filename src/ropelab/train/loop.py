@@ -218,9 +218,12 @@ def train(cfg: Config, data_dir: Path, out: Path, resume: bool = False,
         rundir.check_fresh(out)
     info, device = distributed.setup(cfg.train.device)
     try:
-        return _Trainer(cfg, data_dir, out, resume, data_hash, info, device).run()
-    finally:
-        distributed.teardown(info)
+        _Trainer(cfg, data_dir, out, resume, data_hash, info, device).run()
+    except BaseException:
+        distributed.teardown(info, finished=False)
+        raise
+    distributed.teardown(info, finished=True)
+    return out
 
 
 class _Trainer:
