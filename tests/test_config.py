@@ -43,7 +43,7 @@ def test_unknown_field_in_file(tmp_path):
         load_config(tmp_path / "c.yaml")
 
 
-@pytest.mark.parametrize("name", ["smoke", "demo", "quick", "paper"])
+@pytest.mark.parametrize("name", ["smoke", "demo", "quick", "beyond", "scaling", "paper"])
 def test_profiles_load(name):
     cfg = load_profile(name)
     assert cfg.data.trajectories > 0 and cfg.train.epochs > 0
@@ -107,3 +107,24 @@ def test_field_docs_are_the_field_comments():
     assert field_docs(TrainConfig)["epochs"] == "passes over the training split (paper: 30)"
     planet = field_docs(PlanetConfig)  # its own fields and MethodConfig's
     assert planet["method"].startswith("registry name") and "KL" in planet["free_nats"]
+
+
+def test_scaling_rows_are_variants_on_the_first_transitions():
+    from ropelab.config import scaling_label
+
+    cfg = load_profile("scaling")
+    rows = cfg.scaling_variants()
+    full = cfg.data.trajectories * cfg.data.length
+    assert full == 32000 and list(rows)[:3] == ["ours n=2000", "cfm n=2000",
+                                                 "visual_forward n=2000"]
+    assert rows["cfm n=8000"] == ("model.method=cfm", "train.trajectories=800")
+    # the whole data set is the method's own row, not a second run of it
+    assert "ours n=32000" not in rows and scaling_label("ours", 32000, full) == "ours"
+    assert set(rows) <= set(cfg.study_variants())
+
+
+@pytest.mark.parametrize("size", ["0", "15", "40000"])
+def test_a_bad_scaling_size_is_one_clear_error(size):
+    cfg = apply_overrides(load_profile("scaling"), [f"study.scaling=[{size}]"])
+    with pytest.raises(UserError, match="study.scaling: .* positive multiple of data.length"):
+        cfg.scaling_variants()

@@ -64,3 +64,15 @@ def test_doctor_prints_bf16_and_estimates(capsys):
     assert lines[0].startswith("bf16: ") and "torch threads" in lines[0]
     assert any("--profile demo" in line and "min" in line for line in lines)
     assert any("--profile quick" in line for line in lines)
+
+
+def test_scaling_rows_cost_in_proportion_to_their_data():
+    cfg = resolve_profile("scaling")
+    stages = estimate(cfg, _calibration())
+    assert "train/ours n=32000/nodr" not in stages  # that size is train/ours/nodr itself
+    constant = STAGE_OVERHEAD_S * FITTED["train"]
+    small, large = stages["train/ours n=2000/nodr"], stages["train/ours n=16000/nodr"]
+    # 8x the steps; the validation passes over the one shared test split do not scale, so
+    # the ratio lies between 1 and 8
+    assert 1 < (large - constant) / (small - constant) < 8
+    assert stages["train/ours n=16000/nodr"] < stages["train/ours/nodr"]

@@ -135,3 +135,24 @@ def test_bad_variants_are_one_clear_error(tmp_path, variants, message):
     cfg = resolve_profile("smoke", ["study.methods=[cfm]", f"study.variants={variants}"])
     with pytest.raises(UserError, match=message):
         Study(cfg, tmp_path).variants()
+
+
+# A scaling study on the smoke data set (6 trajectories x 3 actions = 18 transitions).
+SCALING = ["study.methods=[cfm]", "study.controllers=[noop,oracle]", "study.dr=false",
+           "eval.goals=[90,random]", "eval.workers=1", "data.workers=1",
+           "study.scaling=[18,6,12]"]
+
+
+def test_a_scaling_study_trains_on_prefixes_and_plots_g(tmp_path_factory):
+    study = _smoke_study(tmp_path_factory, "scaling", SCALING)
+    stages = list(json.loads((study / "stages.json").read_text()))
+    # the controllers, then the sizes smallest first; the whole data set is cfm's own row
+    assert [s for s in stages if s.startswith("train/")] == [
+        "train/cfm n=6/nodr", "train/cfm n=12/nodr", "train/cfm/nodr"]
+    sizes = sorted(json.loads((run / "run.json").read_text())["transitions"]["train"]
+                   for run in (study / "runs").glob("cfm*"))
+    assert sizes == [6, 12, 18]
+    md = (study / "report.md").read_text()
+    assert "## Scaling (nodr): gap closure G against training transitions" in md
+    assert "| method | 6 | 12 | 18 |" in md and "| cfm (1 seed) | " in md
+    assert (study / "figures" / "scaling-nodr.png").stat().st_size > 1000

@@ -226,7 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "report.html with Tables 1-3 and Figure 5. Resumable: finished stages "
                        "(keyed by a hash of their config) are skipped.")
     p.add_argument("--profile", default="quick",
-                   help="smoke | demo | quick | beyond | paper, or a YAML file (default quick)")
+                   help="smoke | demo | quick | beyond | scaling | paper, or a YAML file "
+                        "(default quick)")
     p.add_argument("--out", required=True, type=Path, help="study directory")
     p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
                    dest="overrides", help="override a profile field, e.g. --set "

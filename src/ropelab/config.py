@@ -133,6 +133,7 @@ class TrainConfig:
     figure_every: int = 1  # write the method's figure every this many epochs
     augment_shift: int = 0  # random-shift augmentation, pixels (DrQ: 4); 0 = off (the paper)
     augment_pairs: str = "same"  # same: one shift per transition or window | independent: per frame
+    trajectories: int = 0  # train on the data set's first N training trajectories; 0 = all
 
 
 @dataclass
@@ -190,6 +191,13 @@ class StudyConfig:
     # settings equal another's is reused) and evaluated like a method, on the same episodes.
     variants: dict[str, tuple[str, ...]] = field(default_factory=dict)
     diagnostics: bool = False  # also `ropelab diagnose` every run (~20 s each on 2 cores)
+    # Training-set sizes (transitions) of a scaling study: every method also trains on the
+    # data set's first N transitions for each N, as the rows "METHOD n=N" (`scaling_label`;
+    # the whole data set is the method's own row), with the same epochs, so gradient steps
+    # per transition stay fixed; the report plots G against N. N must be a multiple of
+    # data.length and at most the data set's size.
+    scaling: tuple[int, ...] = ()
+    scaling_methods: tuple[str, ...] = ()  # the methods of the scaling rows; () = all methods
 
     def method_seeds(self, method: str) -> tuple[int, ...]:
         """The training seeds `method` runs with in the study."""
@@ -218,6 +226,33 @@ class Config:
         if name == self.model.method:
             return self.model
         return self.models.get(name) or default_config(name)
+
+    def study_variants(self) -> dict[str, tuple[str, ...]]:
+        """Every extra row: the scaling rows, then `study.variants` (label -> overrides)."""
+        return {**self.scaling_variants(), **self.study.variants}
+
+    def scaling_variants(self) -> dict[str, tuple[str, ...]]:
+        """The `study.scaling` rows, smallest size first: label -> overrides (UserError for a
+        size that is not a whole number of trajectories or exceeds the data set)."""
+        out = {}
+        full = self.data.trajectories * self.data.length
+        for n in sorted(self.study.scaling):
+            if n <= 0 or n % self.data.length or n > full:
+                raise UserError(f"study.scaling: {n} transitions must be a positive multiple of "
+                                f"data.length ({self.data.length}) and at most the data set's "
+                                f"{full}")
+            if n == full:
+                continue  # the method's own row is that size
+            for method in self.study.scaling_methods or self.study.methods:
+                out[scaling_label(method, n)] = (f"model.method={method}",
+                                                 f"train.trajectories={n // self.data.length}")
+        return out
+
+
+def scaling_label(method: str, transitions: int, full: int = 0) -> str:
+    """The row label of `method` trained on `transitions` of the data set's `full`
+    transitions (study.scaling): the method's own label for the whole data set."""
+    return method if transitions == full else f"{method} n={transitions}"
 
 
 T = TypeVar("T")

@@ -168,17 +168,19 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
     shards = math.ceil(d.trajectories / d.shard_trajectories) + math.ceil(test / d.shard_trajectories)
     collect_s = collect_s / _speedup(d.workers, cal.cores, shards) + STAGE_OVERHEAD_S
 
-    steps_per_epoch = math.ceil(d.trajectories * d.length / t.batch_size)
-    if t.max_steps_per_epoch:
-        steps_per_epoch = min(steps_per_epoch, t.max_steps_per_epoch)
+    def steps_per_epoch(trajectories: int) -> int:
+        steps = math.ceil((trajectories or d.trajectories) * d.length / t.batch_size)
+        return min(steps, t.max_steps_per_epoch) if t.max_steps_per_epoch else steps
+
     validation = math.ceil(test * d.length / t.batch_size) * VALIDATION_COST
     scale = t.batch_size / cal.batch_size  # step cost grows about linearly with the batch
 
     episodes = len(e.goals) * e.episodes
     executed = cal.action_s + cal.render_s
 
-    def train_s(step_s: float) -> float:
-        return t.epochs * (steps_per_epoch + validation) * step_s * scale + STAGE_OVERHEAD_S
+    def train_s(step_s: float, trajectories: int) -> float:
+        return (t.epochs * (steps_per_epoch(trajectories) + validation) * step_s * scale
+                + STAGE_OVERHEAD_S)
 
     def eval_s(per_action: float) -> float:
         return (episodes * p.actions * per_action / _speedup(e.workers, cal.cores, episodes)
@@ -189,20 +191,19 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
                    # K sequences of H simulated actions per search round
                    "oracle_cem": executed + e.oracle_candidates * e.oracle_cem_horizon
                    * (1 + e.oracle_cem_iterations) * cal.action_s}
-    # rows: (label, method, plan settings, whether it trains a run of its own)
-    rows = [(m, m, p, True) for m in cfg.study.methods]
-    for label, overrides in cfg.study.variants.items():
+    # rows: (label, method, plan settings, whether it trains a run of its own, trajectories)
+    rows = [(m, m, p, True, 0) for m in cfg.study.methods]
+    for label, overrides in cfg.study_variants().items():
         vcfg = apply_overrides(cfg, list(overrides))
-        trains = any(o.split(".", 1)[0] in ("train", "models")
-                     or (o.startswith("model.") and not o.startswith("model.method="))
-                     for o in overrides)
-        rows.append((label, vcfg.model.method, vcfg.plan, trains))
+        trains = vcfg.train != t or any(o.startswith("models.") or (
+            o.startswith("model.") and not o.startswith("model.method=")) for o in overrides)
+        rows.append((label, vcfg.model.method, vcfg.plan, trains, vcfg.train.trajectories))
     stages: dict[str, float] = {}
     for condition in ("nodr", "dr") if cfg.study.dr else ("nodr",):
         stages[f"collect/{condition}"] = collect_s
         for c in ("noop", *[c for c in cfg.study.controllers if c != "noop"]):
             stages[f"eval/{c}/{condition}"] = eval_s(controllers[c])
-        for label, method, plan, trains in rows:
+        for label, method, plan, trains, trajectories in rows:
             step_s, plan_s = cal.method_cost(method)
             # a horizon-H plan calls the model H times per scoring round, CEM 1 + its rounds
             plan_s *= plan.horizon * (1 + (plan.cem_iterations if plan.optimizer == "cem"
@@ -210,7 +211,7 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
             for seed in cfg.study.method_seeds(label):
                 suffix = seed_suffix(seed, "/")
                 if trains:
-                    stages[f"train/{label}/{condition}{suffix}"] = train_s(step_s)
+                    stages[f"train/{label}/{condition}{suffix}"] = train_s(step_s, trajectories)
                 stages[f"eval/{label}/{condition}{suffix}"] = eval_s(executed + plan_s)
     return {name: s * FITTED[name.split("/")[0]] for name, s in stages.items()}
 

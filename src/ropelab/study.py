@@ -152,9 +152,10 @@ class Study:
                                                   label=name))
 
     def variants(self) -> dict[str, Config]:
-        """label -> the config of each `study.variants` row (UserError for a bad one)."""
+        """label -> the config of each `study.variants` and `study.scaling` row (UserError for
+        a bad one)."""
         out = {}
-        for label, overrides in self.cfg.study.variants.items():
+        for label, overrides in self.cfg.study_variants().items():
             if label in self.cfg.study.methods or label in self.cfg.study.controllers:
                 raise UserError(f"study.variants: {label!r} is already a method or controller")
             if not any(o.startswith("model.method=") for o in overrides):
@@ -183,10 +184,13 @@ class Study:
         self.out.mkdir(parents=True, exist_ok=True)
         save_config(self.cfg, self.out / "config.yaml")
         conditions = CONDITIONS if self.cfg.study.dr else CONDITIONS[:1]
+        # Row order: the scaling rows (smallest first, so an interrupted scaling study has
+        # its cheap sizes done), the methods, the other variants; each trained, then evaluated.
+        scaling = set(self.cfg.scaling_variants())
+        order = ([label for label in variants if label in scaling] + list(self.cfg.study.methods)
+                 + [label for label in variants if label not in scaling])
         for condition in conditions:
             data = self.collect(condition)
-            runs = {(m, s): self.train(m, condition, data, s) for m in self.cfg.study.methods
-                    for s in self.cfg.study.method_seeds(m)}
             # The first evaluation (a cheap controller) writes the episode list; every other
             # method and controller reuses that exact file: a paired comparison.
             first, *rest = (["noop"] + [c for c in self.cfg.study.controllers if c != "noop"])
@@ -194,15 +198,15 @@ class Study:
             episodes = first_dir / "episodes.json"
             for c in rest:
                 self.evaluate(c, condition, data, controller=c, episodes=episodes)
-            for label, vcfg in variants.items():
+            for label in order:
+                vcfg = variants.get(label)
                 for s in self.cfg.study.method_seeds(label):
-                    runs[label, s] = self.train(vcfg.model.method, condition, data, s, vcfg,
-                                                label)
-            for (label, s), run in runs.items():
-                self.evaluate(label, condition, data, run=run, episodes=episodes, seed=s,
-                              base=variants.get(label))
-                if self.cfg.study.diagnostics:
-                    self.diagnose(label, condition, data, run, s)
+                    run = (self.train(vcfg.model.method, condition, data, s, vcfg, label)
+                           if vcfg else self.train(label, condition, data, s))
+                    self.evaluate(label, condition, data, run=run, episodes=episodes, seed=s,
+                                  base=vcfg)
+                    if self.cfg.study.diagnostics:
+                        self.diagnose(label, condition, data, run, s)
         return write_report(self.out)
 
 

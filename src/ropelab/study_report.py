@@ -37,8 +37,6 @@ TABLES = {  # table -> (condition, paper file, title, with controllers, curves a
                "Table 3 — encoder ablation (six-conv CFM encoder vs ResNet, all else equal)",
                False),
 }
-
-
 def paper_numbers(table_file: str) -> dict[str, dict[str, float]]:
     """The paper's values of one table: method -> goal -> geom, in the paper's row order."""
     spec = yaml.safe_load((PROFILE_DIR / table_file).read_text())
@@ -256,6 +254,81 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
     return parts
 
 
+def _scaling_section(study: Path, figures: Path, cfg: dict[str, Any]) -> list[str]:
+    """G against training transitions (study.scaling), per condition: a table and a figure."""
+    from ropelab.config import scaling_label
+    from ropelab.study import CONDITIONS
+    from ropelab.eval import stats
+    from ropelab.eval.tables import format_cell
+
+    sizes = sorted(cfg["study"].get("scaling") or [])
+    methods = list(cfg["study"].get("scaling_methods") or cfg["study"]["methods"])
+    full = cfg["data"]["trajectories"] * cfg["data"]["length"]
+    parts: list[str] = []
+    for condition in CONDITIONS:
+        found = _results_rows(study, condition)
+        grid = {(m, n): found[scaling_label(m, n, full)] for m in methods for n in sizes
+                if scaling_label(m, n, full) in found}
+        if not grid or "noop" not in found or "oracle" not in found:
+            continue
+        rows = {**{scaling_label(*k, full): r for k, r in grid.items()},
+                "noop": found["noop"], "oracle": found["oracle"]}
+        ids = _episode_ids(rows)
+        goals = [g for g in PAPER_GOALS if g in ids]
+        errors = {label: {g: row.errors(g, ids[g]) for g in goals} for label, row in rows.items()}
+        g = {k: stats.by_goal(stats.gap_closure, errors[scaling_label(*k, full)], errors["noop"],
+                              errors["oracle"], goals=goals)[stats.POOLED] for k in grid}
+        lines = ["| method | " + " | ".join(f"{n:,}" for n in sizes) + " |",
+                 "|---|" + "---|" * len(sizes)]
+        for m in methods:
+            cells = [format_cell(g[m, n]) if (m, n) in g else "–" for n in sizes]
+            seeds = max((len(grid[m, n].results) for n in sizes if (m, n) in grid), default=0)
+            lines.append(f"| {m} ({seeds} seed{'s' if seeds > 1 else ''}) | "
+                         + " | ".join(cells) + " |")
+        png = figures / f"scaling-{condition}.png"
+        _scaling_figure(g, methods, sizes, png, condition)
+        parts += [f"## Scaling ({condition}): gap closure G against training transitions\n",
+                  "Each row trains on the first N transitions of the same data set, for the "
+                  "same number of epochs (so the same gradient steps per transition), and is "
+                  "evaluated on the same episodes; G pooled over goals, mean ± 95% two-level "
+                  "bootstrap interval over training seeds and episodes.\n",
+                  "\n".join(lines) + "\n", f"\n![scaling]({png.relative_to(study)})\n"]
+    return parts
+
+
+def _scaling_figure(g: dict[tuple[str, int], Any], methods: list[str], sizes: list[int],
+                    png: Path, condition: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for m in methods:
+        pts = [(n, g[m, n]) for n in sizes if (m, n) in g and np.isfinite(g[m, n].mean)]
+        if not pts:
+            continue
+        x = np.array([n for n, _ in pts], dtype=float)
+        y = np.array([s.mean for _, s in pts])
+        # a bound of +-inf (the data cannot bound G) is drawn as a bar to the plot's edge
+        lo = np.clip(y - np.array([s.low for _, s in pts]), 0, 10)
+        hi = np.clip(np.array([s.high for _, s in pts]) - y, 0, 10)
+        ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=m)
+    ax.axhline(0, color="grey", lw=0.8, ls="--")
+    ax.axhline(1, color="grey", lw=0.8, ls=":")
+    ax.set_xscale("log", base=2)
+    ax.set_xticks(sizes, [f"{n // 1000}k" if n % 1000 == 0 else str(n) for n in sizes])
+    ax.set_xlabel("training transitions")
+    ax.set_ylabel("gap closure G (pooled)")
+    ax.set_title(f"G vs data ({condition}); 0 = noop, 1 = oracle")
+    ax.legend()
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(png) as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+
+
 def _stages_section(study: Path) -> list[str]:
     records = read_json(study / "stages.json")
     total = sum(r["seconds"] for r in records.values())
@@ -316,6 +389,7 @@ def write_report(study: Path) -> Path:
              f"K = {cfg['eval']['oracle_candidates']}.\n"]
     for table in TABLES:
         parts += _table_section(study, table, figures, cfg)
+    parts += _scaling_section(study, figures, cfg)
     parts += _curves_section(study, figures)
     parts += _data_section(study, figures)
     parts += _stages_section(study)

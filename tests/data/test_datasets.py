@@ -54,6 +54,22 @@ def test_sequence_windows_and_whole_trajectories(tiny_dataset):
         SequenceDataset(tiny_dataset, "test", length=6)
 
 
+def test_the_first_trajectories_are_a_prefix_of_the_split(tiny_dataset):
+    """train.trajectories (the scaling study's sizes): the first N trajectories, nothing else."""
+    whole, part = TransitionDataset(tiny_dataset, "train"), TransitionDataset(
+        tiny_dataset, "train", trajectories=5)
+    assert len(part) == 5 * 5
+    assert np.array_equal(part.__getitems__(list(range(25)))["obs"].numpy(),
+                          whole.__getitems__(list(range(25)))["obs"].numpy())
+    with pytest.raises(IndexError):
+        part[25]  # trajectory 5 is outside the subset
+    assert len(SequenceDataset(tiny_dataset, "train", length=5, trajectories=3)) == 3
+    with pytest.raises(UserError, match="has 12 trajectories, fewer than the 13"):
+        TransitionDataset(tiny_dataset, "train", trajectories=13)
+    with pytest.raises(UserError, match="must be >= 0"):
+        TransitionDataset(tiny_dataset, "train", trajectories=-1)
+
+
 def test_dataloader_fetches_whole_batches(tiny_dataset):
     ds = TransitionDataset(tiny_dataset, "train")
     loader = DataLoader(ds, batch_size=16, shuffle=True, collate_fn=collate_batched,

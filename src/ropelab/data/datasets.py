@@ -31,22 +31,31 @@ def collate_batched(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return batch
 
 
-def _open_split(root: str | Path, split: str, image_size: int) -> SplitArrays:
+def _open_split(root: str | Path, split: str, image_size: int, trajectories: int) -> SplitArrays:
     arrays = open_dataset(root, image_size=image_size).split(split)
     if arrays.n_trajectories == 0:
         raise UserError(f"{root}: split {split!r} is empty")
+    if trajectories < 0:
+        raise UserError(f"train.trajectories must be >= 0 (0: all), got {trajectories}")
+    if trajectories > arrays.n_trajectories:
+        raise UserError(f"{root}: split {split!r} has {arrays.n_trajectories} trajectories, "
+                        f"fewer than the {trajectories} asked for (train.trajectories)")
     return arrays
 
 
 class _View(Dataset):
-    """Shared indexing: a flat item index -> (trajectory, first step)."""
+    """Shared indexing: a flat item index -> (trajectory, first step), over the split's first
+    `trajectories` trajectories (0: all of them). Shards are seed-pure, so the first N
+    trajectories of a large data set are the data set a smaller collection would have made:
+    a scaling study's sizes are nested."""
 
-    def __init__(self, arrays: SplitArrays, per_trajectory: int):
+    def __init__(self, arrays: SplitArrays, per_trajectory: int, trajectories: int = 0):
         self.arrays = arrays
         self.per_trajectory = per_trajectory
+        self.n_trajectories = trajectories or arrays.n_trajectories
 
     def __len__(self) -> int:
-        return self.arrays.n_trajectories * self.per_trajectory
+        return self.n_trajectories * self.per_trajectory
 
     def _locate(self, indices: Sequence[int] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         idx = np.asarray(indices, dtype=np.int64).reshape(-1)
@@ -66,9 +75,10 @@ class TransitionDataset(_View):
     trajectory i // T.
     """
 
-    def __init__(self, root: str | Path, split: str = "train", image_size: int = OBS_SIZE):
-        arrays = _open_split(root, split, image_size)
-        super().__init__(arrays, arrays.length)
+    def __init__(self, root: str | Path, split: str = "train", image_size: int = OBS_SIZE,
+                 trajectories: int = 0):
+        arrays = _open_split(root, split, image_size, trajectories)
+        super().__init__(arrays, arrays.length, trajectories)
 
     def __getitems__(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
         """A batch: obs, next_obs uint8 (B, 64, 64, 3); action float32 (B, 4)."""
@@ -84,12 +94,12 @@ class SequenceDataset(_View):
     action (L, 4) float32}; `length == T` gives whole trajectories (one window each)."""
 
     def __init__(self, root: str | Path, split: str = "train", length: int = 10,
-                 image_size: int = OBS_SIZE):
-        arrays = _open_split(root, split, image_size)
+                 image_size: int = OBS_SIZE, trajectories: int = 0):
+        arrays = _open_split(root, split, image_size, trajectories)
         if not 1 <= length <= arrays.length:
             raise UserError(f"{root}: sequence length {length} must be in 1..{arrays.length} "
                             "(the trajectories' length)")
-        super().__init__(arrays, arrays.length - length + 1)
+        super().__init__(arrays, arrays.length - length + 1, trajectories)
         self.length = length
 
     def __getitems__(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
@@ -100,12 +110,14 @@ class SequenceDataset(_View):
                 "action": torch.from_numpy(self.arrays.actions(traj, steps[:, :-1]))}
 
 
-def dataset_for(kind: str, root: str | Path, split: str, length: int = 10) -> Any:
+def dataset_for(kind: str, root: str | Path, split: str, length: int = 10,
+                trajectories: int = 0) -> Any:
     """The view a method's `data_kind` asks for ("transition", or "sequence" windows of
-    `length` actions); the trainer and the tests build their views here."""
+    `length` actions), over the split's first `trajectories` trajectories (0: all); the
+    trainer and the tests build their views here."""
     if kind == "transition":
-        return TransitionDataset(root, split)
+        return TransitionDataset(root, split, trajectories=trajectories)
     if kind == "sequence":
-        return SequenceDataset(root, split, length)
+        return SequenceDataset(root, split, length, trajectories=trajectories)
     raise UserError(f"unknown data kind {kind!r} (a method's data_kind); use 'transition' or "
                     "'sequence'")

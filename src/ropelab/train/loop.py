@@ -68,16 +68,20 @@ def build_model(cfg: Config, device: torch.device) -> WorldModel:
     return model
 
 
-def build_datasets(model: WorldModel, data_dir: Path) -> dict[str, Dataset]:
-    """The data set view the method asks for (`model.data_kind`), for both splits.
+def build_datasets(model: WorldModel, data_dir: Path,
+                   train_trajectories: int = 0) -> dict[str, Dataset]:
+    """The data set view the method asks for (`model.data_kind`), for both splits; the train
+    split limited to its first `train_trajectories` trajectories (0: all; the test split is
+    always whole, so runs on different sizes validate on the same frames).
 
-    The views raise UserError for a directory that is not a data set, an empty split and
-    images of another size than the models take.
+    The views raise UserError for a directory that is not a data set, an empty split, too
+    few trajectories and images of another size than the models take.
     """
     from ropelab.data.datasets import dataset_for
 
     length = model.sequence_length() if model.data_kind == "sequence" else 0
-    return {s: dataset_for(model.data_kind, data_dir, s, length) for s in ("train", "test")}
+    return {s: dataset_for(model.data_kind, data_dir, s, length,
+                           train_trajectories if s == "train" else 0) for s in ("train", "test")}
 
 
 def batch_rows(model: WorldModel, batch_size: int) -> int:
@@ -236,7 +240,7 @@ class _Trainer:
         # CPU steps re-allocate large activations every step (utils/heap.py; bench_train.py)
         self.kept_heap = device.type == "cpu" and keep_freed_memory()
         self.model = build_model(cfg, device)
-        self.data = build_datasets(self.model, data_dir)
+        self.data = build_datasets(self.model, data_dir, cfg.train.trajectories)
         self.batch_rows = batch_rows(self.model, self.tcfg.batch_size)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.train.lr,
                                           weight_decay=cfg.train.weight_decay)
