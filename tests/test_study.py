@@ -106,6 +106,7 @@ def test_a_plan_only_variant_reuses_the_run_and_gets_a_row(seeded_study):
     md = (seeded_study / "report.md").read_text()
     assert "| cfm cem h2 | " in md and "| G | " in md
     assert "variant: model.method=cfm, plan.horizon=2, plan.optimizer=cem" in md
+    assert "| cfm cem h2 − cfm | " in md  # the variant against its own method
 
 
 def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):

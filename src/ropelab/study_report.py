@@ -208,6 +208,10 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
     pairs = [(m, ref) for ref in ("noop", "oracle") if ref in errors for m in methods]
     if "ours" in errors and "cfm" in errors:
         pairs.append(("ours", "cfm"))
+    # each variant against its own method: what the setting changes, on the same episodes
+    pairs += [(label, base) for label, overrides in variants.items() if label in errors
+              for base in [o.split("=", 1)[1] for o in overrides
+                           if o.startswith("model.method=")] if base in errors]
     diffs = {f"{a} − {b}": stats.by_goal(stats.nested_difference, errors[a], errors[b],
                                          goals=goals) for a, b in pairs}
     if diffs:

@@ -56,6 +56,20 @@ def test_transition_loss_is_infonce_over_the_other_samples(negatives):
     assert set(metrics) == {"accuracy"} and 0.0 <= metrics["accuracy"] <= 1.0
 
 
+def test_own_negative_adds_the_rows_own_current_latent():
+    model, batch, B = _model(own_negative=True), _transitions(5), 5
+    loss, _ = model.loss(batch)
+    with torch.no_grad():
+        z = model.encode(batch["obs"]).double().numpy()
+        zn = model.encode(batch["next_obs"]).double().numpy()
+        pred = model.predict(model.encode(batch["obs"]), batch["action"]).double().numpy()
+    ref = np.mean([_row_loss(pred[i], zn[i], list(z)) for i in range(B)])  # all B current
+    # float32 scores against a float64 reference: agreement to 1e-4 relative, as above
+    assert loss.item() == pytest.approx(ref, rel=1e-4)
+    with pytest.raises(UserError, match="own_negative needs negatives=current"):
+        _model(own_negative=True, negatives="next")
+
+
 def test_one_encoder_call_per_batch_and_gradients_reach_everything():
     model, calls = _model(), []
     model.encoder.register_forward_hook(lambda m, i, o: calls.append(i[0].shape[0]))

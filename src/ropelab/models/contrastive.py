@@ -6,6 +6,11 @@ batch's other latents. Negatives (`ContrastiveConfig.negatives`):
 - "current" (CFM's train_cfm.py): the current encodings z_t of the OTHER samples of the batch;
   the sample's own z_t is excluded (it is not a wrong answer for a small action).
 - "next": the other samples' next encodings z_{t+1}.
+`own_negative` (beyond CFM, with "current"): the row's own z_t is a negative too, so the
+prediction must say that the drag moved the rope, however little. Why it might matter: near the
+goal the planner compares small drags of one rope, while in-batch negatives are other, random
+ropes, which a latent can tell apart without resolving small changes (docs/results.md, "Why
+the learned planners stall").
 Under DDP the candidates are gathered from every rank with gradients
 (`utils.distributed.gather_with_grad`), so batch 128 on each of W ranks still gives 128 W - 1
 negatives per row instead of silently shrinking to the local 127.
@@ -73,6 +78,7 @@ class ContrastiveConfig(MethodConfig):
     latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
     # (measured: makes the contrastive start robust; docs/training.md)
     negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
+    own_negative: bool = False  # with current: the row's own z_t is a negative too (not CFM)
     encode_once: bool = False  # encode each distinct frame once (reads sequence batches)
     sequence_length: int = 10  # window length T that encode_once reads
 
@@ -87,6 +93,9 @@ class ContrastiveModel(WorldModel):
         super().__init__(cfg)
         if cfg.negatives not in NEGATIVES:
             raise UserError(f"unknown negatives {cfg.negatives!r}: use current or next")
+        if cfg.own_negative and cfg.negatives != "current":
+            raise UserError("own_negative needs negatives=current (the candidates that hold "
+                            "the row's own current latent)")
         if cfg.latent_norm not in LATENT_NORMS:
             raise UserError(f"unknown latent_norm {cfg.latent_norm!r}: use none, batch or layer")
         self.encoder = self.build_encoder()
@@ -140,8 +149,9 @@ class ContrastiveModel(WorldModel):
         ranks = torch.arange(cand.shape[0] // n_local, device=cand.device)
         cand_frame = (ranks[:, None] * n_frames + cand_frame[None, :]).flatten()
         own = distributed.rank() * n_frames
-        mask = ((cand_frame[None, :] != (frame_t + own)[:, None])
-                & (cand_frame[None, :] != (frame_next + own)[:, None]))  # (rows, candidates)
+        mask = cand_frame[None, :] != (frame_next + own)[:, None]  # (rows, candidates)
+        if not self.cfg.own_negative:
+            mask &= cand_frame[None, :] != (frame_t + own)[:, None]
         loss, accuracy = info_nce_with_accuracy(z_pred, z_next, cand, mask)
         return loss, {"accuracy": accuracy.item()}
 
