@@ -128,3 +128,19 @@ def test_a_bad_scaling_size_is_one_clear_error(size):
     cfg = apply_overrides(load_profile("scaling"), [f"study.scaling=[{size}]"])
     with pytest.raises(UserError, match="study.scaling: .* positive multiple of data.length"):
         cfg.scaling_variants()
+
+
+def test_a_key_neutral_field_at_its_default_keeps_the_old_key():
+    """train.trajectories came after studies were keyed: at 0 the hash is the hash of the
+    config without the field, so study directories made before it are reused."""
+    import hashlib
+    import json
+
+    train = TrainConfig()
+    old = to_dict(train)
+    del old["trajectories"]
+    before = hashlib.sha256(json.dumps([old], sort_keys=True).encode()).hexdigest()[:12]
+    assert config_hash(train) == before
+    assert config_hash(TrainConfig(trajectories=100)) != before
+    assert config_hash(default_config("ours")) != config_hash(
+        apply_overrides(Config(), ["model.method=ours", "model.own_negative=true"]).model)

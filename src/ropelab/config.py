@@ -31,6 +31,13 @@ from ropelab.task import FIGURE5_GOAL, PAPER_GOALS, ROPE_RGB_THRESHOLD
 from ropelab.utils.errors import UserError
 
 
+def key_neutral(default: Any) -> Any:
+    """A config field added after results were keyed by `config_hash`: at `default`, which must
+    keep the behaviour from before the field existed, it is left out of the hash, so that study
+    directories and runs made before it keep their keys (and are reused, not redone)."""
+    return field(default=default, metadata={"key_neutral": True})
+
+
 @dataclass
 class SimConfig:
     """The rope world (CFM's rope_dr.xml / rope_dr.py, re-derived, not copied)."""
@@ -133,7 +140,7 @@ class TrainConfig:
     figure_every: int = 1  # write the method's figure every this many epochs
     augment_shift: int = 0  # random-shift augmentation, pixels (DrQ: 4); 0 = off (the paper)
     augment_pairs: str = "same"  # same: one shift per transition or window | independent: per frame
-    trajectories: int = 0  # train on the data set's first N training trajectories; 0 = all
+    trajectories: int = key_neutral(0)  # train on the first N training trajectories; 0 = all
 
 
 @dataclass
@@ -443,8 +450,19 @@ def save_config(cfg: Any, path: str | Path) -> None:
         yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
 
 
+def _hash_view(obj: Any) -> Any:
+    """`to_dict`'s plain JSON, without the key-neutral fields that are at their default."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _hash_view(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                if not (f.metadata.get("key_neutral") and getattr(obj, f.name) == f.default)}
+    if isinstance(obj, dict):
+        return {str(k): _hash_view(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_hash_view(v) for v in obj]
+    return obj
+
+
 def config_hash(*parts: Any) -> str:
     """A short stable hash of config dataclasses/dicts: keys stages and resume checks."""
-    blob = json.dumps([to_dict(p) if dataclasses.is_dataclass(p) else p for p in parts],
-                      sort_keys=True)
+    blob = json.dumps([_hash_view(p) for p in parts], sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:12]

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from ropelab.config import MethodConfig
+from ropelab.config import MethodConfig, key_neutral
 from ropelab.models.base import WorldModel, obs_to_float
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import build_encoder
@@ -78,7 +78,7 @@ class ContrastiveConfig(MethodConfig):
     latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
     # (measured: makes the contrastive start robust; docs/training.md)
     negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
-    own_negative: bool = False  # with current: the row's own z_t is a negative too (not CFM)
+    own_negative: bool = key_neutral(False)  # with current: own z_t is a negative too (not CFM)
     encode_once: bool = False  # encode each distinct frame once (reads sequence batches)
     sequence_length: int = 10  # window length T that encode_once reads
 
