@@ -154,6 +154,7 @@ class PlanConfig:
     cem_elites: int = 10  # CEM elite count
     actions: int = 20  # actions per episode (paper: 20)
     precision: str = "auto"  # auto | fp32 | bf16 autocast for planning (bf16: ~4x on this CPU)
+    project_predictions: bool = key_neutral(False)  # predictions onto the encoder's set (not paper)
 
 
 @dataclass

@@ -48,6 +48,31 @@ def test_batched_scores_equal_one_by_one(method, images):
     assert not planner.model.training
 
 
+@pytest.mark.parametrize("horizon", [1, 3])
+def test_projected_predictions_are_scored_on_the_encoders_sphere(images, horizon):
+    """plan.project_predictions: every predicted latent goes through the latent LayerNorm
+    before the next step and the distance; the default planner scores the raw predictions."""
+    start, goal_image = images
+    raw, proj = (planner_for("ours", horizon=horizon, project_predictions=p) for p in (False, True))
+    for planner in (raw, proj):
+        planner.set_goal(goal_image)
+    latent = raw.encode(start)
+    seqs = sample_sequences(start, make_rng(0), 8, horizon)
+    model = proj.model
+    with torch.no_grad():
+        z = latent.repeat(8, 1)
+        for h in range(horizon):
+            z = torch.nn.functional.layer_norm(model.predict(z, torch.from_numpy(
+                np.ascontiguousarray(seqs[:, h], dtype=np.float32))), (z.shape[-1],))
+        # on the sphere of the encoded latents: squared norm z_dim (8) times var / (var + eps),
+        # which LayerNorm's eps (1e-5) pulls ~0.3% under 8 for an untrained model's small spread
+        assert z.pow(2).sum(-1).numpy() == pytest.approx(np.full(8, 8.0), rel=1e-2)
+        want = model.distance(z, proj.goal).numpy()
+    # bf16 autocast in the planner where the CPU has it: 1e-2 relative on costs of order 10
+    np.testing.assert_allclose(proj.score(latent, seqs), want, rtol=1e-2, atol=1e-2)
+    assert not np.allclose(raw.score(latent, seqs), want, rtol=1e-2, atol=1e-2)
+
+
 class CallCounter:
     """Counts calls of a model's planning methods (the real methods still run)."""
 

@@ -79,5 +79,10 @@ class WorldModel(nn.Module):
         """
         return None
 
+    def project(self, latent: Tensor) -> Tensor:
+        """A predicted latent mapped onto the set the encoder outputs; the planner applies it
+        after every `predict` when `plan.project_predictions` is on. Identity by default."""
+        return latent
+
     def on_step(self, step: int) -> None:
         """Called by the trainer after every optimizer step (e.g. for schedules inside a model)."""

@@ -126,6 +126,18 @@ class ContrastiveModel(WorldModel):
         with torch.autocast(latent.device.type, enabled=False):
             return self.dynamics(latent.float(), action.float())
 
+    def project(self, latent: Tensor) -> Tensor:
+        """With latent_norm=layer every encoded latent has zero mean and unit variance over its
+        entries (squared norm z_dim), and InfoNCE with squared-L2 scores never sees the norm of
+        a prediction (-|p - z|^2 = 2 p.z - |p|^2 - z_dim: |p|^2 is the same for every
+        candidate z of a row, so the softmax drops it). Predictions therefore leave that
+        sphere (measured on quick runs: |p|^2 = 16.7 +- 1.3 for ours), and |p|^2 enters the
+        planner's distance as action-dependent noise. The same LayerNorm puts them back. For
+        latent_norm none or batch there is no such set: identity."""
+        if self.cfg.latent_norm != "layer":
+            return latent
+        return self.latent_norm(latent.float())
+
     def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
         """Squared L2 between latents (B, D) and a goal (1, D) or (B, D) -> (B,)."""
         return (latent.float() - goal.float()).pow(2).sum(-1)

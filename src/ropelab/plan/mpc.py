@@ -83,6 +83,8 @@ class MPCPlanner:
             z = repeat_rows(latent, k)  # (K, ...) the same latent K times
             for h in range(a.shape[1]):
                 z = self.model.predict(z, a[:, h])
+                if self.plan.project_predictions:
+                    z = self.model.project(z)
             return self.model.distance(z, self.goal).float().cpu().numpy()
 
     def score_sequential(self, latent: Tensor, actions: np.ndarray) -> np.ndarray:
