@@ -133,7 +133,10 @@ DIAGNOSTICS = (("random pairs ρ", ("distance_vs_geom_error", "random", "spearma
                ("near pairs ρ", ("distance_vs_geom_error", "near", "spearman")),
                ("probe R²", ("probe", "r2_test")),
                ("one-step probe R²", ("one_step", "probe_r2_predicted")),
-               ("one-step ρ", ("one_step", "spearman")))
+               ("one-step ρ", ("one_step", "spearman")),
+               ("one-step error", ("one_step", "error", "predicted")),
+               ("projected", ("one_step", "error", "projected")),
+               ("no-move error", ("one_step", "error", "no_move")))
 
 
 def _diagnostics_table(study: Path, condition: str, rows: dict[str, Row]) -> str:
@@ -239,8 +242,10 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
                   "docs/evaluation.md): Spearman rank correlation of the planner's latent "
                   "distance with the true geom error over random pairs and near pairs (< 1 m), "
                   "R² of a ridge probe from the latent to the 25 × 2 link positions, and for "
-                  "the one-step prediction the probe's R² and the Spearman correlation; mean "
-                  "over the row's seeds.\n", diag]
+                  "the one-step prediction the probe's R², the Spearman correlation, and its "
+                  "error in the model's distance to the encoded next frame: as predicted, put "
+                  "on the encoder's set (`model.project`), and for 'nothing moves' (the "
+                  "current latent); mean over the row's seeds.\n", diag]
     if full:
         from ropelab.eval.report import write_comparison
 

@@ -96,6 +96,11 @@ def test_diagnose_writes_the_three_files(tiny_dataset, tmp_path, method, dim):
     assert a["random"]["n"] == 50 and 0 < a["near"]["n"] <= 50
     assert result["one_step"]["n_pairs"] == 50 and result["probe"]["outputs"] == 50
     assert -1 <= a["random"]["spearman"] <= 1
+    errors = result["one_step"]["error"]
+    assert set(errors) == {"predicted", "projected", "no_move"}
+    assert all(v >= 0 for v in errors.values())  # mean distances
+    if method != "ours":  # only the contrastive latent has a set to project on
+        assert errors["projected"] == pytest.approx(errors["predicted"], rel=1e-12)
     assert "| linear probe R²" in (out / "diagnostics.md").read_text()
 
 

@@ -13,7 +13,11 @@ on train frames for fitting the probe), three things a good planning latent shou
 (c) The one-step prediction: the same probe's R² for the links of o_{t+1} read from
     `predict(encode(o_t), a_t)`, beside its R² from `encode(o_{t+1})` (the reference), and
     the Spearman correlation of `distance(predicted, encode(x))` with the geom error between
-    o_{t+1} and random test frames x: the very ranking the planner relies on.
+    o_{t+1} and random test frames x: the very ranking the planner relies on. And the
+    prediction's own error, `distance(predicted, encode(o_{t+1}))`, beside that of
+    predicting "nothing moves" (`encode(o_t)`) and of the prediction put on the encoder's
+    set (`model.project`, what `plan.project_predictions` scores): a model whose prediction
+    is further from the truth than "nothing moves" misleads the planner.
 
 Latents that are not flat vectors (visual_forward's image latent, PlaNet's concat of belief,
 state and frame embedding) enter the probe flattened, exactly as `encode` / `predict` return
@@ -315,6 +319,12 @@ def measure(model: WorldModel, train: SplitArrays, test: SplitArrays, options: D
     links_next = links_test[now + 1].reshape(len(now), -1)
     r2_pred = r2_pooled(links_next, probe.predict(_flat(z_pred)))
     r2_next = r2_pooled(links_next, probe.predict(_flat(z_test[now + 1])))
+    z_next = z_test[now + 1]
+    with torch.inference_mode():
+        z_proj = model.project(z_pred)
+    errors = {"predicted": pair_distances(model, z_pred, z_next),
+              "projected": pair_distances(model, z_proj, z_next),
+              "no_move": pair_distances(model, z_test[now], z_next)}
     p, x = random_pairs(len(now), len(te), options.pairs, make_rng(seed, ONE_STEP_PAIRS))
     step_dist = pair_distances(model, z_pred[p], z_test[x])
     step_geom = geom_errors(links_test[now + 1][p], links_test[x])
@@ -336,7 +346,8 @@ def measure(model: WorldModel, train: SplitArrays, test: SplitArrays, options: D
                   "n_train": len(tr), "n_test": len(te), "outputs": links_train[0].size},
         "one_step": {"probe_r2_predicted": _finite(r2_pred),
                      "probe_r2_encoded_next": _finite(r2_next), "n_transitions": len(now),
-                     "spearman": _finite(spearman(step_dist, step_geom)), "n_pairs": len(p)},
+                     "spearman": _finite(spearman(step_dist, step_geom)), "n_pairs": len(p),
+                     "error": {k: _finite(float(v.mean())) for k, v in errors.items()}},
         "scatter": {"geom_error_m": geom.tolist(), "latent_distance": dist.tolist()},
     }
 
@@ -362,6 +373,12 @@ def markdown(result: dict[str, Any]) -> str:
          c["probe_r2_encoded_next"], c["n_transitions"]),
         ("one-step: Spearman(distance(predicted, x), geom error(next, x))", c["spearman"],
          c["n_pairs"]),
+        ("one-step error: mean distance(predicted, encoded next)", c["error"]["predicted"],
+         c["n_transitions"]),
+        ("one-step error of the prediction put on the encoder's set (model.project)",
+         c["error"]["projected"], c["n_transitions"]),
+        ("one-step error of 'nothing moves' (the current latent)", c["error"]["no_move"],
+         c["n_transitions"]),
     ]
     lines = [f"# Representation diagnostics: {result['method']}", "",
              f"Run `{result['run']}` ({result['checkpoint']}.pt), data `{result['data']}`, "
