@@ -73,23 +73,6 @@ def test_projected_predictions_are_scored_on_the_encoders_sphere(images, horizon
     assert not np.allclose(raw.score(latent, seqs), want, rtol=1e-2, atol=1e-2)
 
 
-@pytest.mark.parametrize("method", method_names())
-def test_the_shared_first_step_equals_predicting_from_copies(method, images):
-    """WorldModel.predict_shared (one latent, K actions; the visual forward model runs its
-    U-Net encoder once) gives what predict gives on K copies of the latent."""
-    from ropelab.models.base import repeat_rows
-
-    torch.manual_seed(0)
-    model = build_method(method).eval()
-    actions = torch.from_numpy(sample_candidates(images[0], make_rng(0), 8))
-    with torch.no_grad():
-        latent = model.encode(torch.from_numpy(images[0][None].copy()))
-        shared = model.predict_shared(latent, actions)
-        copied = model.predict(repeat_rows(latent, 8), actions)
-    # fp32: the same arithmetic on differently batched convolutions, 1e-5 of values of order 1
-    torch.testing.assert_close(shared, copied, rtol=1e-5, atol=1e-5)
-
-
 class CallCounter:
     """Counts calls of a model's planning methods (the real methods still run)."""
 

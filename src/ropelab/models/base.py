@@ -79,13 +79,6 @@ class WorldModel(nn.Module):
         """
         return None
 
-    def predict_shared(self, latent: Tensor, action: Tensor) -> Tensor:
-        """`predict` from ONE latent (1, ...) under K actions (K, 4) -> (K, ...): the planner's
-        first step, where every candidate starts from the same latent. The default copies the
-        latent K times; a network with an action-independent part (the visual forward model's
-        U-Net encoder) overrides it to run that part once."""
-        return self.predict(repeat_rows(latent, action.shape[0]), action)
-
     def project(self, latent: Tensor) -> Tensor:
         """A predicted latent mapped onto the set the encoder outputs; the planner applies it
         after every `predict` when `plan.project_predictions` is on. Identity by default."""
@@ -93,13 +86,3 @@ class WorldModel(nn.Module):
 
     def on_step(self, step: int) -> None:
         """Called by the trainer after every optimizer step (e.g. for schedules inside a model)."""
-
-
-def repeat_rows(latent: Tensor, k: int) -> Tensor:
-    """(1, ...) -> (K, ...) copies, keeping a channels-last layout (image latents of the visual
-    forward model): converting it to NCHW costs its convolutions ~25% on CPU."""
-    rows = latent.expand(k, *latent.shape[1:])
-    channels_last = latent.dim() == 4 and not latent.is_contiguous() and \
-        latent.is_contiguous(memory_format=torch.channels_last)
-    return rows.contiguous(memory_format=torch.channels_last if channels_last
-                           else torch.contiguous_format)

@@ -99,8 +99,6 @@ class PixelForwardNet(nn.Module):
     """(image (B, 3, 64, 64) in [-1, 1], action (B, A)) -> predicted next image (B, 3, 64, 64).
 
     U-Net with per-scale multiplicative action gains (CFM's PixelForwardModel; module doc).
-    One image (1, ...) with B actions also works: the encoder runs once, its features
-    broadcast where the gains multiply and the skips add (the planner's first step).
     The output is linear (not squashed), as in CFM: the MSE target is in [-1, 1].
     """
 

@@ -68,11 +68,6 @@ class VisualForward(WorldModel):
     def predict(self, latent: Tensor, action: Tensor) -> Tensor:
         return self.net(latent, action)
 
-    def predict_shared(self, latent: Tensor, action: Tensor) -> Tensor:
-        """One image (1, 3, 64, 64), K actions: the U-Net's encoder (the action enters only
-        in its decoder) runs once and its features broadcast over the K actions."""
-        return self.net(latent, action)
-
     def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
         return (latent.float() - goal.float()).square().mean(dim=(1, 2, 3))
 

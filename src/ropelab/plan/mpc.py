@@ -29,6 +29,16 @@ from ropelab.utils.errors import UserError
 OPTIMIZERS = ("random", "cem")
 
 
+def repeat_rows(latent: Tensor, k: int) -> Tensor:
+    """(1, ...) -> (K, ...) copies, keeping a channels-last layout (image latents of the visual
+    forward model): converting it to NCHW costs its convolutions ~25% on CPU."""
+    rows = latent.expand(k, *latent.shape[1:])
+    channels_last = latent.dim() == 4 and not latent.is_contiguous() and \
+        latent.is_contiguous(memory_format=torch.channels_last)
+    return rows.contiguous(memory_format=torch.channels_last if channels_last
+                           else torch.contiguous_format)
+
+
 class MPCPlanner:
     """Plans with `model` (put in eval mode, on `device`) under `plan`'s settings."""
 
@@ -69,10 +79,10 @@ class MPCPlanner:
         seq = actions[:, None] if actions.ndim == 2 else actions  # (K, H, 4)
         with torch.inference_mode(), autocast(self.device, self.dtype):
             a = torch.from_numpy(np.ascontiguousarray(seq, dtype=np.float32)).to(self.device)
-            z = latent
-            for h in range(a.shape[1]):  # step 0: every candidate from the same latent
-                z = (self.model.predict_shared(z, a[:, h]) if h == 0
-                     else self.model.predict(z, a[:, h]))
+            k = a.shape[0]
+            z = repeat_rows(latent, k)  # (K, ...) the same latent K times
+            for h in range(a.shape[1]):
+                z = self.model.predict(z, a[:, h])
                 if self.plan.project_predictions:
                     z = self.model.project(z)
             return self.model.distance(z, self.goal).float().cpu().numpy()
