@@ -6,9 +6,7 @@ Run: `python bench/bench_plan.py [--data DIR]`.
    CPU with one torch thread (as in an evaluation worker): encoding the current image, scoring
    K = 100 candidates in ONE batched predict + distance call (ropelab's planner), and scoring
    them one at a time (the CFM reference's loop, `MPCPlanner.score_sequential`). The speed-up
-   is loop time / batched time, measured in the same run. Also the first step's predict from
-   K copies of the latent against `WorldModel.predict_shared` (one latent, K actions; the
-   visual forward model runs its U-Net encoder once), in the same run.
+   is loop time / batched time, measured in the same run.
 2. Evaluation throughput of MPC with "ours" (K = 100, 20 actions) on 1 worker and on all cores.
 3. The oracle's cost per action at K = 100 (it drags K + 1 times per action).
 """
@@ -30,13 +28,12 @@ from bench.common import timeit, write_section  # noqa: E402
 from ropelab.config import Config, EvalConfig, PlanConfig  # noqa: E402
 from ropelab.eval.episodes import make_episode_set  # noqa: E402
 from ropelab.eval.rollout import rollout  # noqa: E402
-from ropelab.models.base import repeat_rows  # noqa: E402
 from ropelab.models.registry import build_method, method_names  # noqa: E402
 from ropelab.plan.controllers import OracleController  # noqa: E402
 from ropelab.plan.mpc import MPCPlanner  # noqa: E402
 from ropelab.plan.samplers import sample_candidates  # noqa: E402
 from ropelab.sim import RopeWorld, goal  # noqa: E402
-from ropelab.utils.device import autocast, resolve_device  # noqa: E402
+from ropelab.utils.device import resolve_device  # noqa: E402
 from ropelab.utils.seeding import make_rng  # noqa: E402
 
 K = 100  # CFM's candidate count
@@ -61,18 +58,11 @@ def bench_scoring(repeat: int) -> tuple[str, dict[str, float]]:
         t_loop = timeit(lambda: planner.score_sequential(latent, actions),
                         repeat=max(3, repeat // 4))
         ratios[name] = t_loop / t_batch
-        a = torch.from_numpy(actions)
-        with torch.inference_mode(), autocast(planner.device, planner.dtype):
-            t_copied = timeit(lambda: planner.model.predict(repeat_rows(latent, K), a),
-                              repeat=repeat)
-            t_shared = timeit(lambda: planner.model.predict_shared(latent, a), repeat=repeat)
         rows.append(f"| {name} | {t_enc * 1e3:.2f} | {t_batch * 1e3:.2f} | {t_loop * 1e3:.1f} | "
-                    f"{ratios[name]:.0f}x | {(t_enc + t_batch) * 1e3:.2f} | "
-                    f"{t_copied * 1e3:.2f} / {t_shared * 1e3:.2f} ({t_copied / t_shared:.2f}x) |")
+                    f"{ratios[name]:.0f}x | {(t_enc + t_batch) * 1e3:.2f} |")
     table = ("| method | encode 1 image (ms) | score K=100 batched (ms) | score K=100 one by one "
-             "(ms) | scoring speed-up | planning step = encode + batched (ms) | first-step "
-             "predict: K copies / shared (ms) |\n"
-             "|---|---|---|---|---|---|---|\n" + "\n".join(rows))
+             "(ms) | scoring speed-up | planning step = encode + batched (ms) |\n"
+             "|---|---|---|---|---|---|\n" + "\n".join(rows))
     return table, ratios
 
 
