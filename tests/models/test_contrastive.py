@@ -41,31 +41,24 @@ def _model(seed: int = 0, **kw) -> ContrastiveModel:
     return CFMModel(ContrastiveConfig(method="cfm", **kw))
 
 
-@pytest.mark.parametrize("negatives", ["current", "next"])
-def test_transition_loss_is_infonce_over_the_other_samples(negatives):
-    model, batch, B = _model(negatives=negatives), _transitions(5), 5
+@pytest.mark.parametrize("negatives, own", [("current", False), ("next", False),
+                                             ("current", True)])
+def test_transition_loss_is_infonce_over_the_other_samples(negatives, own):
+    """own_negative: the row's own current latent is one more negative (all B current)."""
+    model, batch, B = _model(negatives=negatives, own_negative=own), _transitions(5), 5
     loss, metrics = model.loss(batch)
     with torch.no_grad():
         z = model.encode(batch["obs"]).double().numpy()
         zn = model.encode(batch["next_obs"]).double().numpy()
         pred = model.predict(model.encode(batch["obs"]), batch["action"]).double().numpy()
     cand = z if negatives == "current" else zn
-    ref = np.mean([_row_loss(pred[i], zn[i], [cand[j] for j in range(B) if j != i])
+    ref = np.mean([_row_loss(pred[i], zn[i], [cand[j] for j in range(B) if own or j != i])
                    for i in range(B)])
     assert loss.item() == pytest.approx(ref, rel=1e-4)
     assert set(metrics) == {"accuracy"} and 0.0 <= metrics["accuracy"] <= 1.0
 
 
-def test_own_negative_adds_the_rows_own_current_latent():
-    model, batch, B = _model(own_negative=True), _transitions(5), 5
-    loss, _ = model.loss(batch)
-    with torch.no_grad():
-        z = model.encode(batch["obs"]).double().numpy()
-        zn = model.encode(batch["next_obs"]).double().numpy()
-        pred = model.predict(model.encode(batch["obs"]), batch["action"]).double().numpy()
-    ref = np.mean([_row_loss(pred[i], zn[i], list(z)) for i in range(B)])  # all B current
-    # float32 scores against a float64 reference: agreement to 1e-4 relative, as above
-    assert loss.item() == pytest.approx(ref, rel=1e-4)
+def test_own_negative_needs_the_current_candidates():
     with pytest.raises(UserError, match="own_negative needs negatives=current"):
         _model(own_negative=True, negatives="next")
 
