@@ -1,6 +1,6 @@
-# The whole study (all five methods, with and without DR) within 90 minutes on a 2-core CPU
-# with native bf16 (`ropelab doctor` estimates ~86 min there; an fp32-only CPU takes several
-# times longer), sized so that its tables can answer the paper's questions: three training
+# The whole study (all five methods, with and without DR), aimed at 90 minutes on a 2-core CPU
+# with native bf16: measured 94 min there (`ropelab doctor` estimates 87; an fp32-only CPU takes
+# several times longer), sized so that its tables can answer the paper's questions: three training
 # seeds for the two contrastive methods (Table 3 is ours vs cfm), 30 paired episodes per goal.
 # How the sizes were chosen: docs/results.md ("Profiles").
 models:                 # beyond the paper, chosen on validation episodes (docs/results.md,
