@@ -37,6 +37,8 @@ TABLES = {  # table -> (condition, paper file, title, with controllers, curves a
                "Table 3 — encoder ablation (six-conv CFM encoder vs ResNet, all else equal)",
                False),
 }
+
+
 def paper_numbers(table_file: str) -> dict[str, dict[str, float]]:
     """The paper's values of one table: method -> goal -> geom, in the paper's row order."""
     spec = yaml.safe_load((PROFILE_DIR / table_file).read_text())
@@ -111,6 +113,15 @@ def _episode_ids(rows: dict[str, Row]) -> dict[str, list[str]]:
     return ids
 
 
+def _final_errors(rows: dict[str, Row]) -> tuple[list[str], dict[str, dict[str, np.ndarray]]]:
+    """The goals of the rows' one shared episode list (paper order) and label -> goal -> final
+    errors ([seed, episode], or [episode] for a controller); UserError for mixed lists."""
+    ids = _episode_ids(rows)
+    goals = [g for g in PAPER_GOALS if g in ids]
+    return goals, {label: {g: row.errors(g, ids[g]) for g in goals}
+                   for label, row in rows.items()}
+
+
 def settings_line(label: str, row: Row, variants: dict[str, list[str]]) -> str:
     """"`ours`: 3 training seeds (0, 1, 2); settings: the method's defaults", or the method
     fields that differ from its defaults, and a variant's overrides."""
@@ -176,9 +187,7 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
     if not labels:
         return []
     rows = {label: found[label] for label in labels}
-    ids = _episode_ids(rows)
-    goals = [g for g in PAPER_GOALS if g in ids]
-    errors = {label: {g: row.errors(g, ids[g]) for g in goals} for label, row in rows.items()}
+    goals, errors = _final_errors(rows)
     methods = [label for label in labels if kinds[label] == "model"]
     paper = {m: paper.get(m, {}) for m in methods}  # a method the paper lacks: "—"
     summaries = {label: {g: stats.nested_summary(e) for g, e in per_goal.items()}
@@ -200,7 +209,7 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
         gaps = {label: stats.by_goal(stats.gap_closure, errors[label], errors["noop"],
                                      errors["oracle"], goals=goals)
                 for label in methods + [c for c in labels if c == "random"]}
-        n = ", ".join(f"{goal_label(g)} {len(ids[g])}" for g in goals)
+        n = ", ".join(f"{goal_label(g)} {errors['oracle'][g].shape[-1]}" for g in goals)
         parts += ["\nGap closure G = (noop − row) / (noop − oracle): the share of the gap "
                   "between doing nothing and the greedy one-step oracle that the row closes "
                   "(1 = as good as the oracle, 0 = no better than noop, < 0 worse), a ratio of "
@@ -274,18 +283,15 @@ def _scaling_section(study: Path, figures: Path, cfg: dict[str, Any]) -> list[st
     methods = list(cfg["study"].get("scaling_methods") or cfg["study"]["methods"])
     full = cfg["data"]["trajectories"] * cfg["data"]["length"]
     parts: list[str] = []
+    labels = {(m, n): scaling_label(m, n, full) for m in methods for n in sizes}
     for condition in CONDITIONS:
         found = _results_rows(study, condition)
-        grid = {(m, n): found[scaling_label(m, n, full)] for m in methods for n in sizes
-                if scaling_label(m, n, full) in found}
+        grid = {k: found[label] for k, label in labels.items() if label in found}
         if not grid or "noop" not in found or "oracle" not in found:
             continue
-        rows = {**{scaling_label(*k, full): r for k, r in grid.items()},
-                "noop": found["noop"], "oracle": found["oracle"]}
-        ids = _episode_ids(rows)
-        goals = [g for g in PAPER_GOALS if g in ids]
-        errors = {label: {g: row.errors(g, ids[g]) for g in goals} for label, row in rows.items()}
-        g = {k: stats.by_goal(stats.gap_closure, errors[scaling_label(*k, full)], errors["noop"],
+        goals, errors = _final_errors({**{labels[k]: r for k, r in grid.items()},
+                                       "noop": found["noop"], "oracle": found["oracle"]})
+        g = {k: stats.by_goal(stats.gap_closure, errors[labels[k]], errors["noop"],
                               errors["oracle"], goals=goals)[stats.POOLED] for k in grid}
         lines = ["| method | " + " | ".join(f"{n:,}" for n in sizes) + " |",
                  "|---|" + "---|" * len(sizes)]

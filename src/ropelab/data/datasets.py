@@ -36,10 +36,11 @@ def _open_split(root: str | Path, split: str, image_size: int, trajectories: int
     if arrays.n_trajectories == 0:
         raise UserError(f"{root}: split {split!r} is empty")
     if trajectories < 0:
-        raise UserError(f"train.trajectories must be >= 0 (0: all), got {trajectories}")
+        raise UserError(f"the number of trajectories to read must be >= 0 (0: all), "
+                        f"got {trajectories}")
     if trajectories > arrays.n_trajectories:
         raise UserError(f"{root}: split {split!r} has {arrays.n_trajectories} trajectories, "
-                        f"fewer than the {trajectories} asked for (train.trajectories)")
+                        f"fewer than the {trajectories} asked for")
     return arrays
 
 
