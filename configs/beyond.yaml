@@ -5,7 +5,7 @@
 # Extra rows: multi-step CEM planning (horizon 3 and 5), random-shift augmentation (±4 px, one
 # shift per transition pair, or one per frame), and `oracle_cem`, the oracle with a CEM search
 # over 3 true-simulator actions, which separates what the planner can do from what the model
-# gets wrong. Every row runs the same 30 episodes per goal.
+# gets wrong. Every row runs the same 30 episodes per goal (the oracles the first 15).
 models:                 # beyond the paper, chosen on validation episodes (docs/results.md,
   planet:               # "Fair baselines"): the rope's pixels weigh more in the reconstruction
     rope_weight: 10
@@ -24,6 +24,7 @@ plan:
 eval:
   episodes: 30
   oracle_candidates: 20
+  oracle_episodes: 15   # as quick: the oracle rows (oracle_cem too) on the first 15 per goal
 study:
   dr: false
   methods: ["ours", "cfm", "visual_forward"]

@@ -1,8 +1,9 @@
 # The whole study (all five methods, with and without DR), aimed at 90 minutes on a 2-core CPU
-# with native bf16: measured 94 min there (`ropelab doctor` estimates 87; an fp32-only CPU takes
-# several times longer), sized so that its tables can answer the paper's questions: three training
-# seeds for the two contrastive methods (Table 3 is ours vs cfm), 30 paired episodes per goal.
-# How the sizes were chosen: docs/results.md ("Profiles").
+# with native bf16: measured 94 min there with the oracle on all 30 episodes per goal, ~88 min
+# predicted with it on the first 15 (an fp32-only CPU takes several times longer: ~5.5 h
+# estimated on a 2-core AMD EPYC), sized so that its tables can answer the paper's questions:
+# three training seeds for the two contrastive methods (Table 3 is ours vs cfm), 30 paired
+# episodes per goal. How the sizes were chosen: docs/results.md ("Profiles").
 models:                 # beyond the paper, chosen on validation episodes (docs/results.md,
   planet:               # "Fair baselines"): the rope's pixels weigh more in the reconstruction
     rope_weight: 10
@@ -20,7 +21,9 @@ plan:
   actions: 20
 eval:
   episodes: 30          # per goal: 150 paired episodes per row and condition
-  oracle_candidates: 20 # the oracle on the same 150 episodes (~5 min per condition)
+  oracle_candidates: 20
+  oracle_episodes: 15   # the oracle on the first 15 per goal (~2.6 s an episode on the bf16
+                        # Xeon): G is normalised on those 75 episodes per condition
 study:
   dr: true
   seeds: [0, 1, 2]

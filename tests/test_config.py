@@ -49,6 +49,14 @@ def test_profiles_load(name):
     assert cfg.data.trajectories > 0 and cfg.train.epochs > 0
 
 
+def test_beyond_shares_every_quick_setting_so_a_copy_of_quick_is_reused():
+    """beyond runs in a copy of a finished quick study: its no-DR stages are skipped only if
+    every section that keys them is quick's."""
+    quick, beyond = load_profile("quick"), load_profile("beyond")
+    for section in ("sim", "data", "randomization", "train", "plan", "eval", "models"):
+        assert getattr(beyond, section) == getattr(quick, section), section
+
+
 def test_paper_profile_has_the_papers_numbers():
     cfg = load_profile("paper")
     assert (cfg.data.trajectories, cfg.data.length) == (20000, 10)

@@ -79,6 +79,7 @@ def test_table_rows_come_from_the_methods_run():
 # Two training seeds of one method against noop and the oracle: the seeded tables.
 SEEDED = ["study.methods=[cfm]", "study.controllers=[noop,oracle]", "study.dr=false",
           "study.seeds=[0,1]", "eval.goals=[90,random]", "eval.workers=1", "data.workers=1",
+          "eval.episodes=2", "eval.oracle_episodes=1",  # the oracle on a sub-list
           'study.variants={"cfm cem h2": [model.method=cfm, plan.horizon=2, plan.optimizer=cem,'
           ' plan.cem_elites=2]}', "study.single_seed_methods=[cfm cem h2]",
           "study.diagnostics=true"]
@@ -118,6 +119,10 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     assert "Gap closure G = (noop − row) / (noop − oracle)" in md
     assert "| G | 90° | 0° | 135° | 45° | random | all |" in md and "| cfm − noop |" in md
     assert "| cfm − oracle |" in md
+    # the oracle ran the first episode of each goal: G and "− oracle" use those, the rest all
+    assert "`oracle`: the first 1 episodes of each goal (`eval.oracle_episodes`)" in md
+    assert "numerator and denominator alike (90° 1, random 1)" in md
+    assert "episodes per goal: 90° 2, random 2" in md
     assert "Planning trace, actions 1–5" in md and "| cfm | 0." in md
     assert "Representation diagnostics (no planner" in md and "| method | random pairs ρ" in md
     # the plan-only variant reuses cfm's seed-0 run, and so its diagnostics

@@ -168,6 +168,9 @@ class EvalConfig:
     oracle_candidates: int = 100  # K for the (expensive) oracle controller
     oracle_cem_horizon: int = 3  # the oracle_cem controller: CEM over this many true-sim steps
     oracle_cem_iterations: int = 1  # its CEM rounds (each simulates K x horizon drags)
+    # the oracle controllers on the first N episodes of each goal only (0 = all): a documented
+    # subset when their cost would blow a budget; G is then normalised on that subset
+    oracle_episodes: int = key_neutral(0)
     dr: bool = False  # draw the evaluation episodes under domain randomization
 
 

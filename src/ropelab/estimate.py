@@ -182,9 +182,12 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
         return (t.epochs * (steps_per_epoch(trajectories) + validation) * step_s * scale
                 + STAGE_OVERHEAD_S)
 
-    def eval_s(per_action: float) -> float:
-        return (episodes * p.actions * per_action / _speedup(e.workers, cal.cores, episodes)
+    def eval_s(per_action: float, n: int = episodes) -> float:
+        return (n * p.actions * per_action / _speedup(e.workers, cal.cores, n)
                 + STAGE_OVERHEAD_S)
+
+    # the oracle controllers may run a sub-list (eval.oracle_episodes per goal)
+    oracle_n = len(e.goals) * min(e.oracle_episodes or e.episodes, e.episodes)
 
     controllers = {"noop": executed, "random": executed,
                    "oracle": executed + e.oracle_candidates * cal.action_s,
@@ -202,7 +205,8 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
     for condition in ("nodr", "dr") if cfg.study.dr else ("nodr",):
         stages[f"collect/{condition}"] = collect_s
         for c in ("noop", *[c for c in cfg.study.controllers if c != "noop"]):
-            stages[f"eval/{c}/{condition}"] = eval_s(controllers[c])
+            stages[f"eval/{c}/{condition}"] = eval_s(
+                controllers[c], oracle_n if c.startswith("oracle") else episodes)
         for label, method, plan, trains, trajectories in rows:
             step_s, plan_s = cal.method_cost(method)
             # a horizon-H plan calls the model H times per scoring round, CEM 1 + its rounds

@@ -142,7 +142,10 @@ class Study:
         base = base or self.cfg
         cfg = dataclasses.replace(self.cfg, plan=base.plan, eval=dataclasses.replace(
             self.cfg.eval, dr=condition == "dr"))
-        key = config_hash(cfg.eval, cfg.plan, data.name, run.name if run else controller)
+        # oracle_episodes only changes what an oracle controller runs: out of the other keys
+        eval_key = (cfg.eval if controller in ("oracle", "oracle_cem")
+                    else dataclasses.replace(cfg.eval, oracle_episodes=0))
+        key = config_hash(eval_key, cfg.plan, data.name, run.name if run else controller)
         slug = name.replace(" ", "_")
         path = self.out / "results" / condition / f"{slug}{seed_suffix(seed, '-')}-{key}"
         return self.stage(f"eval/{name}/{condition}{seed_suffix(seed, '/')}", path,

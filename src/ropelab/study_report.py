@@ -77,11 +77,12 @@ class Row:
 
     def errors(self, goal: str, ids: list[str]) -> np.ndarray:
         """Final geom errors [seed, episode] of a model (or [episode] of a controller), in the
-        order of `ids`."""
+        order of `ids`; nan for an episode the row did not run (the oracle on a subset,
+        `eval.oracle_episodes`)."""
         rows = []
         for r in self.results:
             by_id = {e["id"]: e["final_error"] for e in r["episodes"] if e["goal"] == goal}
-            rows.append([by_id[i] for i in ids])
+            rows.append([by_id.get(i, np.nan) for i in ids])
         return np.asarray(rows[0] if self.kind == "controller" else rows, dtype=float)
 
 
@@ -107,10 +108,25 @@ def _episode_ids(rows: dict[str, Row]) -> dict[str, list[str]]:
     if len(digests) > 1:
         raise UserError(f"the results of one table ran on {len(digests)} different episode "
                         "lists; rerun them with the same --episodes-file")
+    # the longest result: the oracle may have run a sub-list only (eval.oracle_episodes)
+    longest = max((r for row in rows.values() for r in row.results),
+                  key=lambda r: len(r["episodes"]))
     ids: dict[str, list[str]] = {}
-    for e in next(iter(rows.values())).results[0]["episodes"]:
+    for e in longest["episodes"]:
         ids.setdefault(e["goal"], []).append(e["id"])
     return ids
+
+
+def _ran(errors: np.ndarray) -> np.ndarray:
+    """Which episodes (last axis) a row has results for in every seed."""
+    return np.isfinite(errors).reshape(-1, errors.shape[-1]).all(axis=0)
+
+
+def _on_common(a: dict[str, np.ndarray], b: dict[str, np.ndarray]
+               ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Two rows' goal -> errors cut to the episodes both ran, for a paired difference."""
+    keep = {g: _ran(a[g]) & _ran(b[g]) for g in a}
+    return ({g: a[g][..., keep[g]] for g in a}, {g: b[g][..., keep[g]] for g in a})
 
 
 def _final_errors(rows: dict[str, Row]) -> tuple[list[str], dict[str, dict[str, np.ndarray]]]:
@@ -190,12 +206,16 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
     goals, errors = _final_errors(rows)
     methods = [label for label in labels if kinds[label] == "model"]
     paper = {m: paper.get(m, {}) for m in methods}  # a method the paper lacks: "—"
-    summaries = {label: {g: stats.nested_summary(e) for g, e in per_goal.items()}
-                 for label, per_goal in errors.items()}
+    summaries = {label: {g: stats.nested_summary(e[..., _ran(e)]) for g, e in per_goal.items()
+                         if _ran(e).any()} for label, per_goal in errors.items()}
     parts = [f"## {title}\n", markdown_table(summaries, paper=paper)]
     variants = cfg["study"].get("variants") or {}
-    parts.append("Rows: " + "; ".join(settings_line(m, rows[m], variants) for m in methods)
-                 + ".\n")
+    subsets = [f"`{c}`: the first {n} episodes of each goal (`eval.oracle_episodes`)"
+               for c in labels if kinds[c] == "controller"
+               and (n := rows[c].results[0]["config"]["eval"].get("oracle_episodes", 0))
+               and c.startswith("oracle")]
+    parts.append("Rows: " + "; ".join([settings_line(m, rows[m], variants) for m in methods]
+                                      + subsets) + ".\n")
     spread = []
     for m in methods:
         if len(rows[m].results) > 1:
@@ -206,16 +226,18 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
         parts.append("Per-seed means of the final error over all episodes (m): "
                      + "; ".join(spread) + ".\n")
     if "noop" in errors and "oracle" in errors:
+        ran = {g: _ran(errors["oracle"][g]) for g in goals}
         gaps = {label: stats.by_goal(stats.gap_closure, errors[label], errors["noop"],
-                                     errors["oracle"], goals=goals)
+                                     errors["oracle"], ran, goals=goals)
                 for label in methods + [c for c in labels if c == "random"]}
-        n = ", ".join(f"{goal_label(g)} {errors['oracle'][g].shape[-1]}" for g in goals)
+        n = ", ".join(f"{goal_label(g)} {int(ran[g].sum())}" for g in goals)
         parts += ["\nGap closure G = (noop − row) / (noop − oracle): the share of the gap "
                   "between doing nothing and the greedy one-step oracle that the row closes "
                   "(1 = as good as the oracle, 0 = no better than noop, < 0 worse), a ratio of "
                   "mean errors per goal and over all episodes pooled (*all*), mean ± 95% "
                   "two-level bootstrap interval; **bold**: the interval excludes 0. "
-                  f"Normalised by the oracle on the same episodes ({n}).\n",
+                  "Normalised by the oracle on the same episodes, numerator and denominator "
+                  f"alike ({n}).\n",
                   paired_table(gaps, goals=PAPER_GOALS + (stats.POOLED,), header="G")]
     pairs = [(m, ref) for ref in ("noop", "oracle") if ref in errors for m in methods]
     if "ours" in errors and "cfm" in errors:
@@ -224,8 +246,9 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
     pairs += [(label, base) for label, overrides in variants.items() if label in errors
               for base in [o.split("=", 1)[1] for o in overrides
                            if o.startswith("model.method=")] if base in errors]
-    diffs = {f"{a} − {b}": stats.by_goal(stats.nested_difference, errors[a], errors[b],
-                                         goals=goals) for a, b in pairs}
+    diffs = {f"{a} − {b}": stats.by_goal(stats.nested_difference,
+                                         *_on_common(errors[a], errors[b]), goals=goals)
+             for a, b in pairs}
     if diffs:
         parts += ["\nPaired differences of the final geom error on the same episodes (row "
                   "minus reference; negative = the row ends closer to the goal), mean ± 95% "
@@ -291,8 +314,9 @@ def _scaling_section(study: Path, figures: Path, cfg: dict[str, Any]) -> list[st
             continue
         goals, errors = _final_errors({**{labels[k]: r for k, r in grid.items()},
                                        "noop": found["noop"], "oracle": found["oracle"]})
+        ran = {g: _ran(errors["oracle"][g]) for g in goals}
         g = {k: stats.by_goal(stats.gap_closure, errors[labels[k]], errors["noop"],
-                              errors["oracle"], goals=goals)[stats.POOLED] for k in grid}
+                              errors["oracle"], ran, goals=goals)[stats.POOLED] for k in grid}
         lines = ["| method | " + " | ".join(f"{n:,}" for n in sizes) + " |",
                  "|---|" + "---|" * len(sizes)]
         for m in methods:

@@ -81,6 +81,29 @@ def test_oracle_results_are_cached(evaluated, tiny_dataset, tmp_path):
     assert len(list(cache.glob("oracle-*.json"))) == 2
 
 
+def test_oracle_on_a_sub_list_keeps_the_full_lists_digest(evaluated, tiny_dataset, tmp_path):
+    full = load_results(evaluated["oracle"])
+    out = evaluate(small_config(oracle_episodes=1), tiny_dataset, tmp_path / "sub",
+                   controller="oracle", episodes_file=evaluated["ours"] / "episodes.json",
+                   progress=False)
+    sub = load_results(out)
+    assert [e["id"] for e in sub["episodes"]] == ["90/0000", "random/0000"]  # first per goal
+    assert sub["episodes_digest"] == full["episodes_digest"]  # still pairs with every row
+    assert sub["config"]["eval"]["oracle_episodes"] == 1
+    # the same episodes give the same oracle records (a deterministic search): abs 1e-12
+    by_id = {e["id"]: e["final_error"] for e in full["episodes"]}
+    for e in sub["episodes"]:
+        assert e["final_error"] == pytest.approx(by_id[e["id"]], abs=1e-12)
+    # a controller that is not an oracle runs every episode whatever oracle_episodes says
+    noop = evaluate(small_config(oracle_episodes=1), tiny_dataset, tmp_path / "noop",
+                    controller="noop", episodes_file=evaluated["ours"] / "episodes.json",
+                    progress=False)
+    assert len(load_results(noop)["episodes"]) == 4
+    with pytest.raises(UserError, match="oracle_episodes must be >= 0"):
+        evaluate(small_config(oracle_episodes=-1), tiny_dataset, tmp_path / "bad",
+                 controller="noop", progress=False)
+
+
 def test_comparison_report(evaluated, tmp_path):
     cmp = compare({k: evaluated[k] for k in ("random", "noop", "oracle", "ours")})
     diffs = cmp.differences("ours")

@@ -13,7 +13,9 @@ Writes into `out`:
 Episodes: generated from `cfg.eval` and the data set's test split, unless `episodes_file` is
 given, in which case that list is run as is (its goals and counts win over `cfg.eval`). The
 oracle is expensive, so its records are cached per (episode digest, oracle K, actions) in
-`oracle_cache/` beside the episode file (or in `out`).
+`oracle_cache/` beside the episode file (or in `out`); with `eval.oracle_episodes` N the
+oracle controllers run only the first N episodes of each goal (`results.json` keeps the full
+list's digest, so the rows still pair, and its eval config names N).
 """
 
 from __future__ import annotations
@@ -170,7 +172,8 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
         label = label or controller
         if controller in ("oracle", "oracle_cem"):
             cache = (Path(episodes_file).parent if episodes_file else out) / "oracle_cache"
-            records = _oracle_records(cfg, eset, cache, keep, progress, controller)
+            subset = eset.head(cfg.eval.oracle_episodes)
+            records = _oracle_records(cfg, subset, cache, keep, progress, controller)
         else:
             records = rollout(controller, eset, cfg.plan, cfg.eval, keep_frames=keep,
                               progress=progress)
