@@ -123,6 +123,7 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     assert "`oracle`: the first 1 episodes of each goal (`eval.oracle_episodes`)" in md
     assert "numerator and denominator alike (90° 1, random 1)" in md
     assert "episodes per goal: 90° 2, random 2" in md
+    assert "Seconds per 2-action episode" in md and "`cfm cem h2` 0." in md
     assert "Planning trace, actions 1–5" in md and "| cfm | 0." in md
     assert "Representation diagnostics (no planner" in md and "| method | random pairs ρ" in md
     # the plan-only variant reuses cfm's seed-0 run, and so its diagnostics

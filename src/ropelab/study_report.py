@@ -225,6 +225,15 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
     if spread:
         parts.append("Per-seed means of the final error over all episodes (m): "
                      + "; ".join(spread) + ".\n")
+    if full:  # what a planner setting costs: e.g. a CEM horizon against one-step shooting
+        seconds = {label: np.mean([e["seconds"] for r in rows[label].results
+                                   for e in r["episodes"]]) for label in labels}
+        first = rows[labels[0]].results[0]["config"]
+        workers = first["eval"]["workers"] or "one per core"
+        parts.append(f"Seconds per {first['plan']['actions']}-action episode, mean over the "
+                     f"row's episodes and seeds (one episode worker's wall time; workers: "
+                     f"{workers}): "
+                     + ", ".join(f"`{label}` {s:.2f}" for label, s in seconds.items()) + ".\n")
     if "noop" in errors and "oracle" in errors:
         ran = {g: _ran(errors["oracle"][g]) for g in goals}
         gaps = {label: stats.by_goal(stats.gap_closure, errors[label], errors["noop"],
