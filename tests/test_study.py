@@ -124,6 +124,7 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     assert "numerator and denominator alike (90° 1, random 1)" in md
     assert "episodes per goal: 90° 2, random 2" in md
     assert "Seconds per 2-action episode" in md and "`cfm cem h2` 0." in md
+    assert "Where the final ropes point" in md and "| row | 90° goal |" in md
     assert "Planning trace, actions 1–5" in md and "| cfm | 0." in md
     assert "Representation diagnostics (no planner" in md and "| method | random pairs ρ" in md
     # the plan-only variant reuses cfm's seed-0 run, and so its diagnostics

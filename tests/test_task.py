@@ -56,3 +56,23 @@ def test_mask_iou_and_xor():
     empty = _image(np.zeros((8, 8), dtype=bool))
     assert mask_iou(empty, empty) == pytest.approx(1.0, abs=1e-12)
     assert mask_iou(_image(a), empty) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("goal", ["0", "45", "90", "135"])
+def test_rope_axis_of_the_straight_goals(goal):
+    """The named goals are straight ropes at their angle: the axis must say so."""
+    from ropelab.sim import goal as named_goal
+    from ropelab.task import GOAL_ANGLES_DEG, rope_axis
+
+    angle, elongation = rope_axis(named_goal(goal).links)
+    # an axis angle is defined mod 180; 0.5 degrees covers the settled rope's small sag
+    assert min(abs(angle - GOAL_ANGLES_DEG[goal]), 180 - abs(angle - GOAL_ANGLES_DEG[goal])) < 0.5
+    assert elongation > 10  # straight: one singular value dominates
+
+
+def test_rope_axis_of_a_crumpled_rope_is_not_elongated():
+    from ropelab.task import rope_axis
+
+    t = np.linspace(0, 4 * np.pi, 25)
+    spiral = np.stack([np.cos(t), np.sin(t)], axis=1) * np.linspace(0.02, 0.1, 25)[:, None]
+    assert rope_axis(spiral)[1] < 4

@@ -24,7 +24,7 @@ from ropelab.data.storage import MANIFEST
 from ropelab.eval.tables import goal_label
 from ropelab.eval.trace import EARLY, trace_summary, trace_table
 from ropelab.plan.controllers import CONTROLLERS
-from ropelab.task import PAPER_GOALS
+from ropelab.task import GOAL_ANGLES_DEG, PAPER_GOALS, rope_axis
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, read_json
 
@@ -156,6 +156,26 @@ def settings_line(label: str, row: Row, variants: dict[str, list[str]]) -> str:
     return text
 
 
+def axis_table(rows: dict[str, Row], goals: list[str]) -> str:
+    """Per row and named goal, where the final ropes point: the mean axis angle (circular,
+    over doubled angles, since an axis has no head), its resultant length R (1 = every episode
+    the same way, 0 = no preferred way) and the median elongation (`task.rope_axis`)."""
+    named = [g for g in goals if g in GOAL_ANGLES_DEG]
+    lines = ["| row | " + " | ".join(f"{goal_label(g)} goal" for g in named) + " |",
+             "|---|" + "---|" * len(named)]
+    for label, row in rows.items():
+        cells = []
+        for g in named:
+            axes = [rope_axis(np.asarray(e["final_links"])) for r in row.results
+                    for e in r["episodes"] if e["goal"] == g]
+            turn = np.mean(np.exp(2j * np.radians([a for a, _ in axes])))
+            angle = round(np.degrees(np.angle(turn)) / 2) % 180  # 179.8 reads 0, not 180
+            cells.append(f"{angle}° (R {abs(turn):.2f}), "
+                         f"×{np.median([x for _, x in axes]):.1f}")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 DIAGNOSTICS = (("random pairs ρ", ("distance_vs_geom_error", "random", "spearman")),
                ("near pairs ρ", ("distance_vs_geom_error", "near", "spearman")),
                ("probe R²", ("probe", "r2_test")),
@@ -277,6 +297,15 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
                   "distance to the goal per action, the true decrease of the geom error, and "
                   "how often the planner chose the smallest drag on offer or predicted no "
                   "gain at all (why planning stalls: docs/results.md).\n", trace_table(traces)]
+    if full and any(g in GOAL_ANGLES_DEG for g in goals):
+        shown = {label: rows[label] for label in methods + [c for c in labels
+                                                            if c in ("noop", "oracle")]}
+        parts += ["\nWhere the final ropes point, per named goal: the mean angle of the rope's "
+                  "principal axis (0° = the world x axis, as the goals), its consistency R "
+                  "(1 = every episode the same way, 0 = none) and the median elongation (×: "
+                  "about 20 for a straight rope, 1–4 crumpled; `task.rope_axis`). Tells "
+                  "\"laid straight, but the wrong way\" from \"not straightened\".\n",
+                  axis_table(shown, goals)]
     diag = _diagnostics_table(study, condition, {m: rows[m] for m in methods})
     if diag and full:
         parts += ["\nRepresentation diagnostics (no planner; held-out test frames, "

@@ -46,6 +46,21 @@ def geom_error(links: np.ndarray, goal_links: np.ndarray) -> float:
     return float(min(forward, backward))
 
 
+def rope_axis(links: np.ndarray) -> tuple[float, float]:
+    """(angle in degrees in [0, 180), elongation) of a rope's principal axis.
+
+    Why: the geom error mixes orientation, straightness and position; this separates "laid
+    straight, but which way?". The angle uses the goals' convention (`GOAL_ANGLES_DEG`: the
+    world x axis is 0 degrees, counter-clockwise); the elongation is the ratio of the two
+    singular values of the centred link positions, about 20+ for a straight rope of 25 links
+    and 1-4 for a crumpled one.
+    """
+    centred = np.asarray(links, dtype=np.float64) - np.mean(links, axis=0)
+    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+    angle = float(np.degrees(np.arctan2(vt[0, 1], vt[0, 0])) % 180.0)
+    return angle, float(sv[0] / max(sv[1], 1e-12))
+
+
 def mask_iou(image_a: np.ndarray, image_b: np.ndarray) -> float:
     """Intersection over union of the two images' rope masks (1.0 when both are empty)."""
     a, b = rope_mask(image_a), rope_mask(image_b)
