@@ -123,6 +123,11 @@ def test_compiled_training_matches_eager(tiny_dataset, tmp_path):
     step_e = torch.cat([(w_e[k] - init[k]).flatten() for k in init])
     step_c = torch.cat([(w_c[k] - init[k]).flatten() for k in init])
     assert step_e.norm() > 0
-    assert (step_c - step_e).norm() < 0.01 * step_e.norm()  # measured: 5e-4
+    # Adam's first steps are ~lr * sign(g): an element whose gradient is within rounding of 0
+    # may flip by 2 lr when inductor reorders a reduction, so the relative difference depends
+    # on the vector width: measured 5e-4 on AVX-512 (Xeon), 1.3e-2 on AVX2 (AMD EPYC Zen 3).
+    # A real bug (a missing loss term, other data) moves the step by O(1): two unrelated steps
+    # differ by ~1.4x their norm, so 5% keeps a 28x margin below that and 4x above AVX2's.
+    assert (step_c - step_e).norm() < 0.05 * step_e.norm()
     for (_, split, loss_e, _), (_, _, loss_c, _) in zip(_losses(eager), _losses(compiled)):
         assert float(loss_c) == pytest.approx(float(loss_e), rel=1e-3), split
