@@ -158,6 +158,8 @@ def _speedup(workers: int, cores: int, jobs: int) -> float:
 
 def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
     """Seconds per stage of `cfg`'s study (the keys of stages.json) on the calibrated machine."""
+    from ropelab.plan.controllers import ORACLES
+
     from ropelab.study import seed_suffix
 
     d, t, p, e = cfg.data, cfg.train, cfg.plan, cfg.eval
@@ -206,7 +208,7 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
         stages[f"collect/{condition}"] = collect_s
         for c in ("noop", *[c for c in cfg.study.controllers if c != "noop"]):
             stages[f"eval/{c}/{condition}"] = eval_s(
-                controllers[c], oracle_n if c.startswith("oracle") else episodes)
+                controllers[c], oracle_n if c in ORACLES else episodes)
         for label, method, plan, trains, trajectories in rows:
             step_s, plan_s = cal.method_cost(method)
             # a horizon-H plan calls the model H times per scoring round, CEM 1 + its rounds

@@ -138,12 +138,13 @@ class Study:
         """Evaluate a run (of training seed `seed`) or a controller on the condition's paired
         episodes, planning with `base`'s plan settings (a variant's) when given."""
         from ropelab.eval.evaluate import evaluate
+        from ropelab.plan.controllers import ORACLES
 
         base = base or self.cfg
         cfg = dataclasses.replace(self.cfg, plan=base.plan, eval=dataclasses.replace(
             self.cfg.eval, dr=condition == "dr"))
         # oracle_episodes only changes what an oracle controller runs: out of the other keys
-        eval_key = (cfg.eval if controller in ("oracle", "oracle_cem")
+        eval_key = (cfg.eval if controller in ORACLES
                     else dataclasses.replace(cfg.eval, oracle_episodes=0))
         key = config_hash(eval_key, cfg.plan, data.name, run.name if run else controller)
         slug = name.replace(" ", "_")

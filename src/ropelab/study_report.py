@@ -23,7 +23,7 @@ from ropelab.config import PROFILE_DIR, to_dict
 from ropelab.data.storage import MANIFEST
 from ropelab.eval.tables import goal_label
 from ropelab.eval.trace import EARLY, trace_summary, trace_table
-from ropelab.plan.controllers import CONTROLLERS
+from ropelab.plan.controllers import CONTROLLERS, ORACLES
 from ropelab.task import GOAL_ANGLES_DEG, PAPER_GOALS, rope_axis
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, read_json
@@ -231,9 +231,8 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
     parts = [f"## {title}\n", markdown_table(summaries, paper=paper)]
     variants = cfg["study"].get("variants") or {}
     subsets = [f"`{c}`: the first {n} episodes of each goal (`eval.oracle_episodes`)"
-               for c in labels if kinds[c] == "controller"
-               and (n := rows[c].results[0]["config"]["eval"].get("oracle_episodes", 0))
-               and c.startswith("oracle")]
+               for c in labels if c in ORACLES
+               and (n := rows[c].results[0]["config"]["eval"].get("oracle_episodes", 0))]
     parts.append("Rows: " + "; ".join([settings_line(m, rows[m], variants) for m in methods]
                                       + subsets) + ".\n")
     spread = []

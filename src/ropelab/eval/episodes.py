@@ -93,8 +93,6 @@ class EpisodeSet:
     def head(self, per_goal: int) -> EpisodeSet:
         """The first `per_goal` episodes of each goal, in list order (all when 0): a sub-list
         whose episodes are exactly those of the full list, so results on it pair with it."""
-        if per_goal < 0:
-            raise UserError(f"a sub-list needs a count >= 0 per goal, not {per_goal}")
         if per_goal == 0:
             return self
         seen: dict[str, int] = {}
@@ -149,9 +147,6 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
     check_goals(eval_cfg.goals)
     if eval_cfg.episodes < 1:
         raise UserError(f"eval.episodes must be >= 1, got {eval_cfg.episodes}")
-    if eval_cfg.oracle_episodes < 0:
-        raise UserError(f"eval.oracle_episodes must be >= 0 (0 = every episode), got "
-                        f"{eval_cfg.oracle_episodes}")
     ds = open_dataset(data_dir)
     has_test = bool(ds.manifest.get("splits", {}).get("test", {}).get("shards"))
     n_test = ds.split("test").n_trajectories if has_test else 0

@@ -35,7 +35,7 @@ from ropelab.eval.episodes import EpisodeSet, load_episodes, make_episode_set, s
 from ropelab.eval.figures import Curve, curves_by_goal
 from ropelab.eval.rollout import rollout
 from ropelab.eval.tables import markdown_table
-from ropelab.plan.controllers import CONTROLLERS
+from ropelab.plan.controllers import CONTROLLERS, ORACLES
 from ropelab.sim.draw import save_png, strip
 from ropelab.task import PAPER_GOALS
 from ropelab.train.checkpoint import load_checkpoint, resolve
@@ -148,6 +148,9 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
     `label` names the row in tables (default: the method or controller name); the study
     passes a variant's label, e.g. "ours cem h3"."""
     _check_who(run, controller)
+    if cfg.eval.oracle_episodes < 0:
+        raise UserError(f"eval.oracle_episodes must be >= 0 (0 = every episode), got "
+                        f"{cfg.eval.oracle_episodes}")
     storage.check_dataset_simulator(Path(data), allow_sim_mismatch)
     if run is not None:
         check_run_simulator(Path(run), allow_sim_mismatch)
@@ -170,7 +173,7 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
         facts = {"method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None,
                  "train_seed": None, "method_config": None}
         label = label or controller
-        if controller in ("oracle", "oracle_cem"):
+        if controller in ORACLES:
             cache = (Path(episodes_file).parent if episodes_file else out) / "oracle_cache"
             subset = eset.head(cfg.eval.oracle_episodes)
             records = _oracle_records(cfg, subset, cache, keep, progress, controller)

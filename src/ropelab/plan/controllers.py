@@ -41,6 +41,8 @@ from ropelab.utils.device import resolve_device
 from ropelab.utils.errors import UserError
 
 CONTROLLERS = ("random", "noop", "oracle", "oracle_cem")
+# the controllers that search in the true simulator: cached, and `eval.oracle_episodes` applies
+ORACLES = ("oracle", "oracle_cem")
 
 
 class Controller:
