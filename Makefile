@@ -2,6 +2,11 @@
 # Both set everything up first (Debian packages for headless rendering, .venv).
 PY := .venv/bin/python
 DEMO_OUT ?= demo
+# The tests run one per core (each sets OMP_NUM_THREADS=1), up to 4 workers (pytest-xdist);
+# --dist loadscope keeps a module's tests on one worker, so a module fixture is built once.
+# TEST_WORKERS=0 runs them in this process.
+TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); [ $$n -gt 4 ] && n=4; echo $$n)
+PYTEST := $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadscope
 
 .PHONY: setup demo test test-slow bench quick paper clean lock
 
@@ -12,11 +17,11 @@ demo: setup
 	$(PY) -m ropelab reproduce --profile demo --out $(DEMO_OUT)
 
 test: setup
-	$(PY) -m pytest -q
+	$(PYTEST)
 
 test-slow: setup
 	@command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium)
-	$(PY) -m pytest -q -m "slow or not slow"
+	$(PYTEST) -m "slow or not slow"
 
 quick: setup
 	$(PY) -m ropelab reproduce --profile quick --out study-quick

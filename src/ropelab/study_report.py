@@ -183,7 +183,12 @@ DIAGNOSTICS = (("random pairs ρ", ("distance_vs_geom_error", "random", "spearma
                ("one-step ρ", ("one_step", "spearman")),
                ("one-step error", ("one_step", "error", "predicted")),
                ("projected", ("one_step", "error", "projected")),
-               ("no-move error", ("one_step", "error", "no_move")))
+               ("no-move error", ("one_step", "error", "no_move")),
+               ("angle ρ", ("angle_sweep", "mean", "spearman")),
+               ("⊥ rank", ("angle_sweep", "mean", "perpendicular_rank_latent")),
+               ("⊥ rank, true", ("angle_sweep", "mean", "perpendicular_rank_true")),
+               ("15° / ⊥", ("angle_sweep", "mean", "step_over_perpendicular_latent")),
+               ("15° / ⊥, true", ("angle_sweep", "mean", "step_over_perpendicular_true")))
 
 
 def _diagnostics_table(study: Path, condition: str, rows: dict[str, Row]) -> str:
@@ -314,7 +319,15 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
                   "the one-step prediction the probe's R², the Spearman correlation, and its "
                   "error in the model's distance to the encoded next frame: as predicted, put "
                   "on the encoder's set (`model.project`), and for 'nothing moves' (the "
-                  "current latent); mean over the row's seeds.\n", diag]
+                  "current latent); the angle sweep (straight ropes every 15°): the "
+                  "Spearman correlation of the latent distance to each named goal with the "
+                  "geom error along the sweep (angle ρ), and the fraction of test frames "
+                  "nearer the goal than the straight rope perpendicular to it, in the latent "
+                  "(⊥ rank) and in geom error (⊥ rank, true): a ⊥ rank far below the true "
+                  "one means 'straight, the wrong way' looks near the goal; and the distance "
+                  "to the ropes 15° off the goal over that to the perpendicular one (15° / "
+                  "⊥; far below the truth's means the latent is flat near the goal); mean "
+                  "over the row's seeds.\n", diag]
     if full:
         from ropelab.eval.report import write_comparison
 

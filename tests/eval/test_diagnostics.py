@@ -16,7 +16,7 @@ from ropelab.eval.diagnostics import (DiagnoseOptions, diagnose, fit_probe, fit_
 from ropelab.task import geom_error
 from ropelab.utils.errors import UserError
 
-FILES = ("diagnostics.json", "diagnostics.md", "scatter.png")
+FILES = ("diagnostics.json", "diagnostics.md", "scatter.png", "angle_sweep.png")
 
 
 def test_spearman_with_ties_by_hand():
@@ -83,7 +83,7 @@ def test_r2_pooled():
 
 @pytest.mark.parametrize("method, dim", [("ours", 8), ("visual_forward", 3 * 64 * 64),
                                          ("planet", 200 + 30 + 1024)])
-def test_diagnose_writes_the_three_files(tiny_dataset, tmp_path, method, dim):
+def test_diagnose_writes_its_files(tiny_dataset, tmp_path, method, dim):
     run = make_untrained_run(tmp_path / "run", tiny_dataset, method)
     out = diagnose(run, tiny_dataset, tmp_path / "diag", DiagnoseOptions(pairs=50))
     assert all((out / name).is_file() for name in FILES)
@@ -102,6 +102,20 @@ def test_diagnose_writes_the_three_files(tiny_dataset, tmp_path, method, dim):
     if method != "ours":  # only the contrastive latent has a set to project on
         assert errors["projected"] == pytest.approx(errors["predicted"], rel=1e-12)
     assert "| linear probe R²" in (out / "diagnostics.md").read_text()
+    sweep = result["angle_sweep"]
+    assert sweep["angles_deg"] == list(range(0, 180, 15)) and sweep["n_test"] == 24
+    assert set(sweep["goals"]) == {"0", "45", "90", "135"}
+    for name, g in sweep["goals"].items():
+        own = sweep["angles_deg"].index(int(name))
+        # the goal against itself: the same rendered image, so the same latent
+        assert g["latent_distance"][own] == pytest.approx(0.0, abs=1e-6)
+        assert g["geom_error_m"][own] == 0.0 and min(g["geom_error_m"]) == 0.0
+        assert -1 <= g["spearman"] <= 1
+        assert 0 <= g["perpendicular_rank_latent"] <= 1 and 0 <= g["perpendicular_rank_true"] <= 1
+        # straight ropes through one centre: each link moves 2 r sin(d/2), so the 15° step
+        # over the perpendicular is sin(7.5°) / sin(45°) for every goal (to the links' rounding)
+        assert g["step_over_perpendicular_true"] == pytest.approx(
+            np.sin(np.radians(7.5)) / np.sin(np.radians(45)), rel=1e-3)
 
 
 def test_verb_is_deterministic_given_the_seed(untrained_run, tiny_dataset, tmp_path):

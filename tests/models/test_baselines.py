@@ -1,8 +1,12 @@
 """The three baselines (visual_forward, autoencoder, planet) on real rope images.
 
-Each method trains a few Adam steps on one fixed small batch from the tiny data set under CPU
-bf16 autocast (the trainer's mixed precision), then the trained model is checked through the
-planner's interface: distances, state-dict round trip, and the figure hook.
+Each method trains a few Adam steps on one fixed small batch from the tiny data set at the
+precision the trainer picks on this CPU (`precision: auto`: bf16 autocast where the CPU has
+native bf16, fp32 elsewhere), then the trained model is checked through the planner's
+interface: distances, state-dict round trip, and the figure hook.
+
+Why not always bf16: without native bf16 (an AVX2-only CPU) PyTorch emulates it, and these 60
+steps took 16 minutes there (2026-12-18, AMD EPYC), where the trainer itself would run fp32.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import torch
 from ropelab.data.datasets import TransitionDataset, dataset_for
 from ropelab.models.conv import GRID_GAP_PX, image_grid
 from ropelab.models.registry import build_method
+from ropelab.utils.device import autocast, resolve_precision
 
 BASELINES = ("visual_forward", "autoencoder", "planet")
 TRAIN_STEPS = 20
@@ -57,9 +62,11 @@ def trained(request, tiny_dataset):
     model = _build(name)
     batch = _batch(tiny_dataset, model.data_kind)
     opt = torch.optim.Adam(model.parameters(), lr=LR)
+    cpu = torch.device("cpu")
+    dtype = resolve_precision("auto", cpu)  # the trainer's choice here
     losses = []
     for _ in range(TRAIN_STEPS):
-        with torch.autocast("cpu", dtype=torch.bfloat16):
+        with autocast(cpu, dtype):
             loss, metrics = model.loss(batch)
         assert loss.dtype == torch.float32 and loss.ndim == 0
         assert all(isinstance(v, float) for v in metrics.values())
@@ -70,7 +77,7 @@ def trained(request, tiny_dataset):
     return name, model, batch, losses
 
 
-def test_loss_falls_under_bf16_autocast(trained):
+def test_loss_falls_at_the_trainers_precision(trained):
     name, _, _, losses = trained
     assert np.all(np.isfinite(losses)), losses
     first, last = np.mean(losses[:3]), np.mean(losses[-3:])

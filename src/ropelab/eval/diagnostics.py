@@ -18,6 +18,16 @@ on train frames for fitting the probe), three things a good planning latent shou
     predicting "nothing moves" (`encode(o_t)`) and of the prediction put on the encoder's
     set (`model.project`, what `plan.project_predictions` scores): a model whose prediction
     is further from the truth than "nothing moves" misleads the planner.
+(d) The angle sweep, which asks whether the latent knows which way a straight rope points:
+    straight ropes through the table centre every SWEEP_STEP_DEG (the named goals are four of
+    them), rendered without DR. Per named goal, the Spearman correlation of the latent distance
+    with the geom error along the sweep, and where the rope perpendicular to the goal ranks
+    among the test frames: the fraction of test frames whose distance to the goal is smaller,
+    for the latent and for the truth; and the distance to the ropes one step (15°) off the
+    goal over that to the perpendicular one, which says how steep the bottom of the
+    landscape is, where a planner near the goal chooses. A latent that puts "straight, the
+    wrong way" nearer the goal than most test frames, where the geom error does not, rewards
+    straightening over turning: a one-step planner then lays the rope straight and stops.
 
 Latents that are not flat vectors (visual_forward's image latent, PlaNet's concat of belief,
 state and frame embedding) enter the probe flattened, exactly as `encode` / `predict` return
@@ -37,6 +47,7 @@ import torch
 from torch import Tensor
 from tqdm import tqdm
 
+from ropelab.config import SimConfig
 from ropelab.data import storage
 from ropelab.data.storage import SplitArrays
 from ropelab.models.base import WorldModel
@@ -50,6 +61,7 @@ FORMAT = "ropelab-diagnostics-v1"
 NEAR_M = 1.0  # "near" pairs: true geom error below this (metres; diagnostics.json records the
 # random pairs' median, ~4 m on the tiny test data set)
 NEAR_POOL = 20  # candidate pairs drawn per wanted near pair
+SWEEP_STEP_DEG = 15  # the angle sweep's straight ropes: 0, 15, ..., 165 degrees
 RIDGE_ALPHAS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)  # per-sample ridge penalties tried
 VALIDATION_FRACTION = 0.2  # of the probe's train frames, held out to choose alpha
 MIN_PROBE_FRAMES = 5  # the probe's alpha is chosen on a held-out fifth: at least one frame
@@ -247,6 +259,10 @@ def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
+def _ratio(a: float, b: float) -> float | None:
+    return float(a / b) if b > 0 else None
+
+
 # ---- the verb -----------------------------------------------------------------------------
 def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None = None,
              allow_sim_mismatch: bool = False) -> Path:
@@ -273,7 +289,7 @@ def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None =
                             "for the probe and test frames to measure")
     device = resolve_device(options.device)
     model = load_model(run, "best", device)
-    result = measure(model, splits["train"], splits["test"], options, device)
+    result = measure(model, splits["train"], splits["test"], options, device, dataset.sim)
     result = {"format": FORMAT, "run": str(run.resolve()), "checkpoint": checkpoint.stem,
               "method": model.cfg.method, "data": str(data.resolve()), "device": str(device),
               "options": asdict(options), **result}
@@ -282,8 +298,9 @@ def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None =
 
 
 def measure(model: WorldModel, train: SplitArrays, test: SplitArrays, options: DiagnoseOptions,
-            device: torch.device) -> dict[str, Any]:
-    """The three diagnostics as a JSON-able dict (plus "scatter": the random pairs' points)."""
+            device: torch.device, sim: SimConfig) -> dict[str, Any]:
+    """The four diagnostics as a JSON-able dict (plus "scatter": the random pairs' points and
+    "sweep": the angle sweep's curves, for the figures)."""
     seed = options.seed
     tr, tt = sample_frames(train, options.probe_frames, make_rng(seed, TRAIN_FRAMES),
                            train.length + 1)
@@ -348,8 +365,46 @@ def measure(model: WorldModel, train: SplitArrays, test: SplitArrays, options: D
                      "probe_r2_encoded_next": _finite(r2_next), "n_transitions": len(now),
                      "spearman": _finite(spearman(step_dist, step_geom)), "n_pairs": len(p),
                      "error": {k: _finite(float(v.mean())) for k, v in errors.items()}},
+        "angle_sweep": angle_sweep(model, sim, z_test, links_test, device),
         "scatter": {"geom_error_m": geom.tolist(), "latent_distance": dist.tolist()},
     }
+
+
+def angle_sweep(model: WorldModel, sim: SimConfig, z_test: Tensor, links_test: np.ndarray,
+                device: torch.device) -> dict[str, Any]:
+    """(d): per named goal, the latent distance and the geom error to the straight ropes of
+    the sweep, their Spearman correlation along it, and the rank of the perpendicular rope
+    among the test frames (latent and truth); "mean" averages the goals."""
+    from ropelab.sim.goals import straight_ropes
+    from ropelab.task import GOAL_ANGLES_DEG
+
+    angles = list(range(0, 180, SWEEP_STEP_DEG))
+    ropes = straight_ropes([float(a) for a in angles], sim)
+    z_rope = encode_frames(model, np.stack([image for _, image, _ in ropes]), device)
+    links_rope = np.stack([links for links, _, _ in ropes])
+    goals = {}
+    for name, theta in GOAL_ANGLES_DEG.items():
+        k = angles.index(int(theta))  # the named goal is the sweep's rope at its angle
+        perp = angles.index(int(theta + 90) % 180)
+        latent = pair_distances(model, z_rope[k:k + 1].expand_as(z_rope), z_rope)
+        geom = geom_errors(np.broadcast_to(links_rope[k], links_rope.shape), links_rope)
+        latent_test = pair_distances(model, z_rope[k:k + 1].expand_as(z_test), z_test)
+        geom_test = geom_errors(np.broadcast_to(links_rope[k], links_test.shape), links_test)
+        near = [(k - 1) % len(angles), (k + 1) % len(angles)]  # one step either side
+        goals[name] = {"spearman": _finite(spearman(latent, geom)),
+                       "perpendicular_rank_latent": float(np.mean(latent_test < latent[perp])),
+                       "perpendicular_rank_true": float(np.mean(geom_test < geom[perp])),
+                       "step_over_perpendicular_latent": _ratio(latent[near].mean(),
+                                                                latent[perp]),
+                       "step_over_perpendicular_true": _ratio(geom[near].mean(), geom[perp]),
+                       "latent_distance": latent.tolist(), "geom_error_m": geom.tolist()}
+    keys = ("spearman", "perpendicular_rank_latent", "perpendicular_rank_true",
+            "step_over_perpendicular_latent", "step_over_perpendicular_true")
+    mean = {key: _finite(float(np.mean([g[key] for g in goals.values()
+                                        if g[key] is not None] or [math.nan])))
+            for key in keys}
+    return {"angles_deg": angles, "step_deg": SWEEP_STEP_DEG, "n_test": len(z_test),
+            "goals": goals, "mean": mean}
 
 
 def _fmt(value: float | None) -> str:
@@ -360,7 +415,8 @@ def _fmt(value: float | None) -> str:
 
 def markdown(result: dict[str, Any]) -> str:
     """The one small table of diagnostics.md."""
-    a, b, c = (result[k] for k in ("distance_vs_geom_error", "probe", "one_step"))
+    a, b, c, d = (result[k] for k in ("distance_vs_geom_error", "probe", "one_step",
+                                      "angle_sweep"))
     rows = [
         ("Spearman(latent distance, geom error), random test pairs", a["random"]["spearman"],
          a["random"]["n"]),
@@ -379,6 +435,18 @@ def markdown(result: dict[str, Any]) -> str:
          c["error"]["projected"], c["n_transitions"]),
         ("one-step error of 'nothing moves' (the current latent)", c["error"]["no_move"],
          c["n_transitions"]),
+        (f"angle sweep: Spearman(latent distance, geom error) along straight ropes every "
+         f"{d['step_deg']}°, mean of the named goals", d["mean"]["spearman"],
+         len(d["angles_deg"])),
+        ("angle sweep: test frames nearer the goal than the perpendicular straight rope, "
+         "in latent distance", d["mean"]["perpendicular_rank_latent"], d["n_test"]),
+        ("angle sweep: the same in geom error (the truth)", d["mean"]["perpendicular_rank_true"],
+         d["n_test"]),
+        (f"angle sweep: distance to the ropes {d['step_deg']}° off the goal / to the "
+         "perpendicular one, in latent distance", d["mean"]["step_over_perpendicular_latent"],
+         len(d["goals"])),
+        ("angle sweep: the same in geom error (the truth)",
+         d["mean"]["step_over_perpendicular_true"], len(d["goals"])),
     ]
     lines = [f"# Representation diagnostics: {result['method']}", "",
              f"Run `{result['run']}` ({result['checkpoint']}.pt), data `{result['data']}`, "
@@ -387,6 +455,28 @@ def markdown(result: dict[str, Any]) -> str:
              "| quantity | value | n |", "|---|---:|---:|"]
     lines += [f"| {name} | {_fmt(value)} | {n} |" for name, value, n in rows]
     return "\n".join(lines) + "\n"
+
+
+def sweep_figure(result: dict[str, Any]) -> Any:
+    """(d) as curves: per named goal, the latent distance to the straight rope at each angle
+    (solid) and the geom error (dashed), each divided by its maximum along the sweep."""
+    from matplotlib.figure import Figure
+
+    sweep = result["angle_sweep"]
+    fig = Figure(figsize=(4.5, 3.4))
+    ax = fig.add_subplot()
+    for i, (name, g) in enumerate(sweep["goals"].items()):
+        color = f"C{i}"
+        for key, style in (("latent_distance", "-"), ("geom_error_m", "--")):
+            y = np.asarray(g[key])
+            ax.plot(sweep["angles_deg"], y / max(float(y.max()), 1e-12), style, color=color,
+                    label=f"goal {name}°" if key == "latent_distance" else None)
+    ax.set_xlabel("angle of the straight rope (°)")
+    ax.set_ylabel("distance to the goal / its max")
+    ax.set_title(f"{result['method']}: latent distance (solid), geom error (dashed)",
+                 fontsize=8)
+    ax.legend(fontsize=7)
+    return fig
 
 
 def _write(out: Path, result: dict[str, Any]) -> None:
@@ -406,6 +496,7 @@ def _write(out: Path, result: dict[str, Any]) -> None:
     ax.set_title(f"{result['method']}: random test pairs (Spearman {_fmt(rho['spearman'])}, "
                  f"n={rho['n']})", fontsize=8)
     save_figure(fig, out / "scatter.png")
+    save_figure(sweep_figure(result), out / "angle_sweep.png")
     write_json(out / "diagnostics.json", result)
     with atomic_write(out / "diagnostics.md", "w") as f:
         f.write(markdown(result))

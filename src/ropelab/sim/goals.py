@@ -42,15 +42,25 @@ def goal(name: str, sim: SimConfig | None = None) -> Goal:
     return _CACHE[key]
 
 
-def _make_goal(name: str, sim: SimConfig) -> Goal:
+def straight_ropes(angles_deg: list[float], sim: SimConfig | None = None
+                   ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(links, image, physics state) of the rope laid straight through the table centre at
+    each angle, the way the named goals are made (one renderer for all of them)."""
     from ropelab.sim.world import RopeWorld  # late: world imports the renderer
 
-    world = RopeWorld(sim)
+    world = RopeWorld(sim if sim is not None else SimConfig())
     try:
-        world.set_links_straight(GOAL_ANGLES_DEG[name])
-        arrays = world.links(), world.render(), world.get_state()
+        out = []
+        for angle in angles_deg:
+            world.set_links_straight(angle)
+            out.append((world.links(), world.render(), world.get_state()))
     finally:
         world.close()
+    return out
+
+
+def _make_goal(name: str, sim: SimConfig) -> Goal:
+    arrays = straight_ropes([GOAL_ANGLES_DEG[name]], sim)[0]
     for a in arrays:
         a.setflags(write=False)
     return Goal(name, *arrays)
