@@ -131,9 +131,9 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     header = next(i for i, line in enumerate(lines)
                   if line.startswith("| method | random pairs ρ"))
     assert lines[header].endswith(
-        "| angle ρ | ⊥ rank | ⊥ rank, true | 15° / ⊥ | 15° / ⊥, true |")
+        "| goal ρ | angle ρ | ⊥ rank | ⊥ rank, true | 15° / ⊥ | 15° / ⊥, true |")
     cfm_row = lines[header + 2].split("|")
-    assert cfm_row[1].strip() == "cfm" and all(float(c) >= -1 for c in cfm_row[-6:-1])
+    assert cfm_row[1].strip() == "cfm" and all(float(c) >= -1 for c in cfm_row[-7:-1])
     # the plan-only variant reuses cfm's seed-0 run, and so its diagnostics
     assert len(list((seeded_study / "diagnostics" / "nodr").iterdir())) == 2
 

@@ -184,6 +184,7 @@ DIAGNOSTICS = (("random pairs ρ", ("distance_vs_geom_error", "random", "spearma
                ("one-step error", ("one_step", "error", "predicted")),
                ("projected", ("one_step", "error", "projected")),
                ("no-move error", ("one_step", "error", "no_move")),
+               ("goal ρ", ("angle_sweep", "mean", "test_frames_spearman")),
                ("angle ρ", ("angle_sweep", "mean", "spearman")),
                ("⊥ rank", ("angle_sweep", "mean", "perpendicular_rank_latent")),
                ("⊥ rank, true", ("angle_sweep", "mean", "perpendicular_rank_true")),
@@ -319,8 +320,10 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
                   "the one-step prediction the probe's R², the Spearman correlation, and its "
                   "error in the model's distance to the encoded next frame: as predicted, put "
                   "on the encoder's set (`model.project`), and for 'nothing moves' (the "
-                  "current latent); the angle sweep (straight ropes every 15°): the "
-                  "Spearman correlation of the latent distance to each named goal with the "
+                  "current latent); toward the four named goals: the Spearman correlation of "
+                  "the latent distance from the goal to each test frame with its geom error "
+                  "(goal ρ), and the angle sweep (straight ropes every 15°): the Spearman "
+                  "correlation of the latent distance to each named goal with the "
                   "geom error along the sweep (angle ρ), and the fraction of test frames "
                   "nearer the goal than the straight rope perpendicular to it, in the latent "
                   "(⊥ rank) and in geom error (⊥ rank, true): a ⊥ rank far below the true "

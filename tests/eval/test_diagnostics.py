@@ -110,7 +110,7 @@ def test_diagnose_writes_its_files(tiny_dataset, tmp_path, method, dim):
         # the goal against itself: the same rendered image, so the same latent
         assert g["latent_distance"][own] == pytest.approx(0.0, abs=1e-6)
         assert g["geom_error_m"][own] == 0.0 and min(g["geom_error_m"]) == 0.0
-        assert -1 <= g["spearman"] <= 1
+        assert -1 <= g["spearman"] <= 1 and -1 <= g["test_frames_spearman"] <= 1
         assert 0 <= g["perpendicular_rank_latent"] <= 1 and 0 <= g["perpendicular_rank_true"] <= 1
         # straight ropes through one centre: each link moves 2 r sin(d/2), so the 15° step
         # over the perpendicular is sin(7.5°) / sin(45°) for every goal (to the links' rounding)

@@ -18,7 +18,9 @@ on train frames for fitting the probe), three things a good planning latent shou
     predicting "nothing moves" (`encode(o_t)`) and of the prediction put on the encoder's
     set (`model.project`, what `plan.project_predictions` scores): a model whose prediction
     is further from the truth than "nothing moves" misleads the planner.
-(d) The angle sweep, which asks whether the latent knows which way a straight rope points:
+(d) Toward the goals. The Spearman correlation of the latent distance with the geom error
+    from each named goal to the test frames (the ranking the planner needs toward that goal),
+    and the angle sweep, which asks whether the latent knows which way a straight rope points:
     straight ropes through the table centre every SWEEP_STEP_DEG (the named goals are four of
     them), rendered without DR. Per named goal, the Spearman correlation of the latent distance
     with the geom error along the sweep, and where the rope perpendicular to the goal ranks
@@ -373,8 +375,9 @@ def measure(model: WorldModel, train: SplitArrays, test: SplitArrays, options: D
 def angle_sweep(model: WorldModel, sim: SimConfig, z_test: Tensor, links_test: np.ndarray,
                 device: torch.device) -> dict[str, Any]:
     """(d): per named goal, the latent distance and the geom error to the straight ropes of
-    the sweep, their Spearman correlation along it, and the rank of the perpendicular rope
-    among the test frames (latent and truth); "mean" averages the goals."""
+    the sweep, their Spearman correlation along it and over the test frames (the planner's
+    ranking toward that goal), and the rank of the perpendicular rope among the test frames
+    (latent and truth); "mean" averages the goals."""
     from ropelab.sim.goals import straight_ropes
     from ropelab.task import GOAL_ANGLES_DEG
 
@@ -392,13 +395,15 @@ def angle_sweep(model: WorldModel, sim: SimConfig, z_test: Tensor, links_test: n
         geom_test = geom_errors(np.broadcast_to(links_rope[k], links_test.shape), links_test)
         near = [(k - 1) % len(angles), (k + 1) % len(angles)]  # one step either side
         goals[name] = {"spearman": _finite(spearman(latent, geom)),
+                       "test_frames_spearman": _finite(spearman(latent_test, geom_test)),
                        "perpendicular_rank_latent": float(np.mean(latent_test < latent[perp])),
                        "perpendicular_rank_true": float(np.mean(geom_test < geom[perp])),
                        "step_over_perpendicular_latent": _ratio(latent[near].mean(),
                                                                 latent[perp]),
                        "step_over_perpendicular_true": _ratio(geom[near].mean(), geom[perp]),
                        "latent_distance": latent.tolist(), "geom_error_m": geom.tolist()}
-    keys = ("spearman", "perpendicular_rank_latent", "perpendicular_rank_true",
+    keys = ("spearman", "test_frames_spearman", "perpendicular_rank_latent",
+            "perpendicular_rank_true",
             "step_over_perpendicular_latent", "step_over_perpendicular_true")
     mean = {key: _finite(float(np.mean([g[key] for g in goals.values()
                                         if g[key] is not None] or [math.nan])))
@@ -435,6 +440,8 @@ def markdown(result: dict[str, Any]) -> str:
          c["error"]["projected"], c["n_transitions"]),
         ("one-step error of 'nothing moves' (the current latent)", c["error"]["no_move"],
          c["n_transitions"]),
+        ("goal-centred: Spearman(latent distance, geom error) from each named goal to the "
+         "test frames, mean of the goals", d["mean"]["test_frames_spearman"], d["n_test"]),
         (f"angle sweep: Spearman(latent distance, geom error) along straight ropes every "
          f"{d['step_deg']}°, mean of the named goals", d["mean"]["spearman"],
          len(d["angles_deg"])),
