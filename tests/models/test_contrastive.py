@@ -12,7 +12,8 @@ import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
-from ropelab.models.contrastive import CFMModel, ContrastiveConfig, ContrastiveModel, OursModel
+from ropelab.models.contrastive import (ROTATION_DEG, CFMModel, ContrastiveConfig,
+                                       ContrastiveModel, OursModel, rotate_images)
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import CFMEncoder, ResNetEncoder, count_parameters
 from ropelab.utils.errors import UserError
@@ -56,6 +57,47 @@ def test_transition_loss_is_infonce_over_the_other_samples(negatives, own):
                    for i in range(B)])
     assert loss.item() == pytest.approx(ref, rel=1e-4)
     assert set(metrics) == {"accuracy"} and 0.0 <= metrics["accuracy"] <= 1.0
+
+
+def test_rotation_negatives_are_the_turned_positives_of_the_first_rows():
+    """N = 2 of B = 5 rows: their o_{t+1}, turned by angles drawn from torch's generator, are
+    two more negatives for every row (and the turn is the goals' counter-clockwise one)."""
+    model, batch, B, N = _model(rotation_negatives=2), _transitions(5), 5, 2
+    torch.manual_seed(7)
+    loss, _ = model.loss(batch)
+    torch.manual_seed(7)  # the same draws as the loss: signs, then magnitudes
+    sign = torch.where(torch.rand(N) < 0.5, -1.0, 1.0)
+    low, high = ROTATION_DEG
+    angles = sign * (low + (high - low) * torch.rand(N))
+    assert ((angles.abs() >= low) & (angles.abs() <= high)).all()
+    with torch.no_grad():
+        z = model.encode(batch["obs"]).double().numpy()
+        zn = model.encode(batch["next_obs"]).double().numpy()
+        zr = model.encode(rotate_images(batch["next_obs"][:N], angles)).double().numpy()
+        pred = model.predict(model.encode(batch["obs"]), batch["action"]).double().numpy()
+    ref = np.mean([_row_loss(pred[i], zn[i], [z[j] for j in range(B) if j != i] + list(zr))
+                   for i in range(B)])
+    assert loss.item() == pytest.approx(ref, rel=1e-4)
+    assert loss.item() > _model().loss(batch)[0].item()  # more negatives, the same weights
+
+
+def test_rotate_images_turns_counter_clockwise_about_the_centre():
+    images = _transitions(3)["obs"]
+    np.testing.assert_array_equal(rotate_images(images, torch.zeros(3)), images)
+    quarter = rotate_images(images, torch.full((3,), 90.0))
+    np.testing.assert_array_equal(quarter, torch.rot90(images, 1, dims=(1, 2)))
+    dot = torch.zeros(1, 8, 8, 3, dtype=torch.uint8)
+    dot[0, 1, 6] = 255  # near the top right corner: a quarter turn moves it to the top left
+    assert (rotate_images(dot, torch.tensor([90.0]))[0, :, :, 0] > 100).nonzero().tolist() \
+        == [[1, 1]]
+
+
+@pytest.mark.parametrize("kw, message", [({"rotation_negatives": -1}, "must be >= 0"),
+                                         ({"rotation_negatives": 2, "encode_once": True},
+                                          "needs transition batches")])
+def test_rotation_negatives_bad_settings(kw, message):
+    with pytest.raises(UserError, match=message):
+        _model(**kw)
 
 
 def test_own_negative_needs_the_current_candidates():

@@ -11,6 +11,16 @@ prediction must say that the drag moved the rope, however little. Why it might m
 goal the planner compares small drags of one rope, while in-batch negatives are other, random
 ropes, which a latent can tell apart without resolving small changes (docs/results.md, "Why
 the learned planners stall").
+`rotation_negatives` N (beyond CFM, transition batches): the positive frames o_{t+1} of the
+batch's first N rows are also encoded rotated about the image centre (the table's centre) by a
+random angle of 20°-160° either way, and these N latents are negatives for every row. Why: the
+diagnostics' angle sweep measured that ours's distance counts a straight rope at any angle as
+near a straight goal (docs/results.md, "Toward the goals"): in-batch negatives are other random
+ropes, and none of them is the same rope turned, which is exactly the difference the planner
+must resolve. A rotated frame keeps the rope's shape and moves only its direction, so it is a
+hard negative for "which way". The angles come from torch's global generator (the trainer
+saves and restores it, so resume stays exact); the rotated latents are local, not gathered
+across ranks.
 Under DDP the candidates are gathered from every rank with gradients
 (`utils.distributed.gather_with_grad`), so batch 128 on each of W ranks still gives 128 W - 1
 negatives per row instead of silently shrinking to the local 127.
@@ -46,6 +56,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from ropelab.config import MethodConfig, key_neutral
@@ -58,6 +69,8 @@ from ropelab.utils import distributed
 from ropelab.utils.errors import UserError
 
 NEGATIVES = ("current", "next")
+ROTATION_DEG = (20.0, 160.0)  # |angle| of a rotation negative: never near 0 or 180 degrees,
+# where a straight rope would look like itself
 # Optional normalisation of the latent (`latent_norm`; not in the paper, see the docstring)
 LATENT_NORMS = {"none": lambda d: torch.nn.Identity(),
                 "batch": lambda d: torch.nn.BatchNorm1d(d, affine=False),
@@ -79,6 +92,7 @@ class ContrastiveConfig(MethodConfig):
     # (measured: makes the contrastive start robust; docs/training.md)
     negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
     own_negative: bool = key_neutral(False)  # with current: own z_t is a negative too (not CFM)
+    rotation_negatives: int = key_neutral(0)  # rotated o_{t+1} of the first N rows as negatives
     encode_once: bool = False  # encode each distinct frame once (reads sequence batches)
     sequence_length: int = 10  # window length T that encode_once reads
 
@@ -96,6 +110,10 @@ class ContrastiveModel(WorldModel):
         if cfg.own_negative and cfg.negatives != "current":
             raise UserError("own_negative needs negatives=current (the candidates that hold "
                             "the row's own current latent)")
+        if cfg.rotation_negatives < 0:
+            raise UserError(f"rotation_negatives must be >= 0, got {cfg.rotation_negatives}")
+        if cfg.rotation_negatives and cfg.encode_once:
+            raise UserError("rotation_negatives needs transition batches: set encode_once=false")
         if cfg.latent_norm not in LATENT_NORMS:
             raise UserError(f"unknown latent_norm {cfg.latent_norm!r}: use none, batch or layer")
         self.encoder = self.build_encoder()
@@ -145,10 +163,12 @@ class ContrastiveModel(WorldModel):
     # ---- training ---------------------------------------------------------------------
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """InfoNCE over in-batch (and cross-rank) negatives; metrics {"accuracy": ...}."""
+        z_rot = None
         if self.data_kind == "sequence":
             z_t, z_next, action, frame_t, frame_next, n_frames = self._encode_sequence(batch)
         else:
-            z_t, z_next, action, frame_t, frame_next, n_frames = self._encode_transitions(batch)
+            (z_t, z_next, action, frame_t, frame_next, n_frames), z_rot = \
+                self._encode_transitions(batch)
         z_pred = self.predict(z_t, action)
         if self.cfg.negatives == "current":
             cand, cand_frame = z_t, frame_t
@@ -164,16 +184,29 @@ class ContrastiveModel(WorldModel):
         mask = cand_frame[None, :] != (frame_next + own)[:, None]  # (rows, candidates)
         if not self.cfg.own_negative:
             mask &= cand_frame[None, :] != (frame_t + own)[:, None]
+        if z_rot is not None:  # never a row's positive: a negative for every row
+            cand = torch.cat((cand, z_rot))
+            mask = torch.cat((mask, mask.new_ones(mask.shape[0], z_rot.shape[0])), dim=1)
         loss, accuracy = info_nce_with_accuracy(z_pred, z_next, cand, mask)
         return loss, {"accuracy": accuracy.item()}
 
-    def _encode_transitions(self, batch: dict[str, Tensor]) -> _Encoded:
-        """One encoder call on [obs; next_obs]; frame ids: current i, next B + i."""
+    def _encode_transitions(self, batch: dict[str, Tensor]) -> tuple[_Encoded, Tensor | None]:
+        """One encoder call on [obs; next_obs; rotated next_obs of the first N rows]; frame
+        ids: current i, next B + i. Returns the transitions and the rotation negatives' latents
+        (None without them)."""
         obs, next_obs = batch["obs"], batch["next_obs"]
         B = obs.shape[0]
-        z = self.encode(torch.cat((obs, next_obs), dim=0))
+        n_rot = min(self.cfg.rotation_negatives, B)
+        frames = [obs, next_obs]
+        if n_rot:
+            sign = torch.where(torch.rand(n_rot) < 0.5, -1.0, 1.0)
+            low, high = ROTATION_DEG
+            frames.append(rotate_images(next_obs[:n_rot],
+                                        sign * (low + (high - low) * torch.rand(n_rot))))
+        z = self.encode(torch.cat(frames, dim=0))
         ids = torch.arange(2 * B, device=z.device)
-        return z[:B], z[B:], batch["action"], ids[:B], ids[B:], 2 * B
+        encoded = z[:B], z[B:2 * B], batch["action"], ids[:B], ids[B:], 2 * B
+        return encoded, (z[2 * B:] if n_rot else None)
 
     def _encode_sequence(self, batch: dict[str, Tensor]) -> _Encoded:
         """Each of the B (T+1) frames encoded once -> B T transitions; frame id b (T+1) + t."""
@@ -183,6 +216,22 @@ class ContrastiveModel(WorldModel):
         ids = torch.arange(B * T1, device=z.device).view(B, T1)
         return (z[:, :-1].flatten(0, 1), z[:, 1:].flatten(0, 1), action.flatten(0, 1),
                 ids[:, :-1].flatten(), ids[:, 1:].flatten(), B * T1)
+
+
+def rotate_images(images: Tensor, degrees: Tensor) -> Tensor:
+    """uint8 (N, H, W, C) images turned about their centre by `degrees` (N,), counter-clockwise
+    as seen in the image (the goals' convention), bilinear, border pixels replicated into the
+    corners (the table's colour); uint8 of the same shape and device."""
+    x = images.permute(0, 3, 1, 2).float()
+    theta = torch.deg2rad(degrees.to(x.device, torch.float32))
+    cos, sin = torch.cos(theta), torch.sin(theta)
+    zero = torch.zeros_like(cos)
+    # output pixel (x, y) (y down) reads the input at R(-theta) (x, y) in y-up terms
+    affine = torch.stack((torch.stack((cos, -sin, zero), -1),
+                          torch.stack((sin, cos, zero), -1)), 1)
+    grid = F.affine_grid(affine, list(x.shape), align_corners=False)
+    out = F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
+    return out.round_().clamp_(0, 255).to(torch.uint8).permute(0, 2, 3, 1).contiguous()
 
 
 class OursModel(ContrastiveModel):
