@@ -18,9 +18,8 @@ diagnostics' angle sweep measured that ours's distance counts a straight rope at
 near a straight goal (docs/results.md, "Toward the goals"): in-batch negatives are other random
 ropes, and none of them is the same rope turned, which is exactly the difference the planner
 must resolve. A rotated frame keeps the rope's shape and moves only its direction, so it is a
-hard negative for "which way". The angles come from torch's global generator (the trainer
-saves and restores it, so resume stays exact); the rotated latents are local, not gathered
-across ranks.
+hard negative for "which way". The angles come from torch's global generator (checkpoints
+save and restore its state); the rotated latents are local, not gathered across ranks.
 Under DDP the candidates are gathered from every rank with gradients
 (`utils.distributed.gather_with_grad`), so batch 128 on each of W ranks still gives 128 W - 1
 negatives per row instead of silently shrinking to the local 127.
