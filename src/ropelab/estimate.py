@@ -159,7 +159,6 @@ def _speedup(workers: int, cores: int, jobs: int) -> float:
 def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
     """Seconds per stage of `cfg`'s study (the keys of stages.json) on the calibrated machine."""
     from ropelab.plan.controllers import ORACLES
-
     from ropelab.study import seed_suffix
 
     d, t, p, e = cfg.data, cfg.train, cfg.plan, cfg.eval

@@ -13,7 +13,8 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 
 from ropelab.models.contrastive import (ROTATION_DEG, CFMModel, ContrastiveConfig,
-                                       ContrastiveModel, OursModel, rotate_images)
+                                       ContrastiveModel, OursModel, rotate_images,
+                                       rotation_angles)
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import CFMEncoder, ResNetEncoder, count_parameters
 from ropelab.utils.errors import UserError
@@ -65,10 +66,9 @@ def test_rotation_negatives_are_the_turned_positives_of_the_first_rows():
     model, batch, B, N = _model(rotation_negatives=2), _transitions(5), 5, 2
     torch.manual_seed(7)
     loss, _ = model.loss(batch)
-    torch.manual_seed(7)  # the same draws as the loss: signs, then magnitudes
-    sign = torch.where(torch.rand(N) < 0.5, -1.0, 1.0)
+    torch.manual_seed(7)  # the same draws as the loss
+    angles = rotation_angles(N)
     low, high = ROTATION_DEG
-    angles = sign * (low + (high - low) * torch.rand(N))
     assert ((angles.abs() >= low) & (angles.abs() <= high)).all()
     with torch.no_grad():
         z = model.encode(batch["obs"]).double().numpy()

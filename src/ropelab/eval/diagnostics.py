@@ -301,8 +301,8 @@ def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None =
 
 def measure(model: WorldModel, train: SplitArrays, test: SplitArrays, options: DiagnoseOptions,
             device: torch.device, sim: SimConfig) -> dict[str, Any]:
-    """The four diagnostics as a JSON-able dict (plus "scatter": the random pairs' points and
-    "sweep": the angle sweep's curves, for the figures)."""
+    """The four diagnostics as a JSON-able dict (plus "scatter": the random pairs' points,
+    for the figure; the angle sweep keeps its curves for `sweep_figure`)."""
     seed = options.seed
     tr, tt = sample_frames(train, options.probe_frames, make_rng(seed, TRAIN_FRAMES),
                            train.length + 1)

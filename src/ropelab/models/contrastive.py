@@ -198,10 +198,7 @@ class ContrastiveModel(WorldModel):
         n_rot = min(self.cfg.rotation_negatives, B)
         frames = [obs, next_obs]
         if n_rot:
-            sign = torch.where(torch.rand(n_rot) < 0.5, -1.0, 1.0)
-            low, high = ROTATION_DEG
-            frames.append(rotate_images(next_obs[:n_rot],
-                                        sign * (low + (high - low) * torch.rand(n_rot))))
+            frames.append(rotate_images(next_obs[:n_rot], rotation_angles(n_rot)))
         z = self.encode(torch.cat(frames, dim=0))
         ids = torch.arange(2 * B, device=z.device)
         encoded = z[:B], z[B:2 * B], batch["action"], ids[:B], ids[B:], 2 * B
@@ -215,6 +212,14 @@ class ContrastiveModel(WorldModel):
         ids = torch.arange(B * T1, device=z.device).view(B, T1)
         return (z[:, :-1].flatten(0, 1), z[:, 1:].flatten(0, 1), action.flatten(0, 1),
                 ids[:, :-1].flatten(), ids[:, 1:].flatten(), B * T1)
+
+
+def rotation_angles(n: int) -> Tensor:
+    """(n,) angles in degrees for rotation negatives, |angle| uniform in ROTATION_DEG with a
+    random sign, drawn from torch's global generator (signs first, then magnitudes)."""
+    sign = torch.where(torch.rand(n) < 0.5, -1.0, 1.0)
+    low, high = ROTATION_DEG
+    return sign * (low + (high - low) * torch.rand(n))
 
 
 def rotate_images(images: Tensor, degrees: Tensor) -> Tensor:

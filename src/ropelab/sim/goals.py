@@ -42,13 +42,13 @@ def goal(name: str, sim: SimConfig | None = None) -> Goal:
     return _CACHE[key]
 
 
-def straight_ropes(angles_deg: list[float], sim: SimConfig | None = None
+def straight_ropes(angles_deg: list[float], sim: SimConfig
                    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """(links, image, physics state) of the rope laid straight through the table centre at
     each angle, the way the named goals are made (one renderer for all of them)."""
     from ropelab.sim.world import RopeWorld  # late: world imports the renderer
 
-    world = RopeWorld(sim if sim is not None else SimConfig())
+    world = RopeWorld(sim)
     try:
         out = []
         for angle in angles_deg:
