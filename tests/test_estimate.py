@@ -9,7 +9,8 @@ import json
 import pytest
 
 from ropelab.cli import main
-from ropelab.estimate import FITTED, STAGE_OVERHEAD_S, Calibration, describe, estimate
+from ropelab.estimate import (FITTED, ROTATION_NEGATIVE_COST, STAGE_OVERHEAD_S, Calibration,
+                              describe, estimate)
 from ropelab.study import resolve_profile, seed_suffix
 
 
@@ -76,3 +77,14 @@ def test_scaling_rows_cost_in_proportion_to_their_data():
     # the ratio lies between 1 and 8
     assert 1 < (large - constant) / (small - constant) < 8
     assert stages["train/ours n=16000/nodr"] < stages["train/ours/nodr"]
+
+
+def test_rotated_negatives_cost_their_frames():
+    cfg = resolve_profile("demo")
+    cfg.study.variants = {"ours rot64": ("model.method=ours", "model.rotation_negatives=64")}
+    stages = estimate(cfg, _calibration())
+    constant = STAGE_OVERHEAD_S * FITTED["train"]
+    ratio = (stages["train/ours rot64/nodr"] - constant) / (stages["train/ours/nodr"] - constant)
+    # 64 rotated frames beside the 2 x 128 of a batch, each ROTATION_NEGATIVE_COST of one
+    # (float rounding only: 1e-9)
+    assert ratio == pytest.approx(1 + ROTATION_NEGATIVE_COST * 64 / 256, rel=1e-9)

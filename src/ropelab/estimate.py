@@ -6,8 +6,9 @@ times longer on an older fp32-only one, and only the machine itself can tell whi
 The model is a sum over the study's stages of (units of work) x (unit cost measured here):
 - collect: resets and pick-and-drag transitions (physics), renders; divided over the workers;
 - train: optimizer steps x one step of `ours` at the profile's batch and precision, scaled by
-  each method's step cost relative to `ours` (METHOD_RATIOS, measured with `calibrate(all)`),
-  plus the per-epoch validation pass;
+  each method's step cost relative to `ours` (METHOD_RATIOS, measured with `calibrate(all)`)
+  and by the extra frames a variant encodes (rotated negatives), plus the per-epoch validation
+  pass;
 - eval: episodes x actions x (an executed action + the controller's choice): the oracle
   simulates K candidate drags, a learned method runs one batched planning call.
 It ignores process start-up beyond a constant per stage, and contention from other jobs, so
@@ -40,6 +41,11 @@ METHOD_RATIOS: dict[str, dict[str, tuple[float, float]]] = {
 PARALLEL_EFFICIENCY = 0.85  # 2 collection workers ran 1.71x one (docs/benchmarks.md)
 VALIDATION_COST = 0.35  # a forward-only batch costs about this fraction of a training step
 STAGE_OVERHEAD_S = 3.0  # process start-up, model load, figures and files per stage
+# One rotated negative (`rotation_negatives`) costs about this many of the 2B frames a step
+# encodes: its rotation, its encoding and its column of logits. Fitted on one pair of stages of
+# the same study (fp32 EPYC, 2026-12-18: `ours rot64` trained in 998 s against ours's 694 s at
+# B = 128, i.e. 1.44x = 1 + 1.76 * 64 / 256).
+ROTATION_NEGATIVE_COST = 1.76
 # Measured / modelled seconds per kind of stage, fitted on one measured study (the bf16 demo of
 # 2026-12-16 on the 2-core Xeon: collect 64 s vs 42 modelled, train 162 vs 138, eval 168 vs
 # 138): what the unit costs miss (collection's re-drawn unstable resets, checksums and fsyncs;
@@ -156,6 +162,13 @@ def _speedup(workers: int, cores: int, jobs: int) -> float:
     return 1.0 if n == 1 else n * PARALLEL_EFFICIENCY
 
 
+def _step_factor(model: Any, batch_size: int) -> float:
+    """A training step's cost relative to the calibrated one of its method: the rotated
+    negatives a contrastive model adds (`rotation_negatives`, at most one per row)."""
+    rotated = min(getattr(model, "rotation_negatives", 0), batch_size)
+    return 1.0 + ROTATION_NEGATIVE_COST * rotated / (2 * batch_size)
+
+
 def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
     """Seconds per stage of `cfg`'s study (the keys of stages.json) on the calibrated machine."""
     from ropelab.plan.controllers import ORACLES
@@ -195,21 +208,25 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
                    # K sequences of H simulated actions per search round
                    "oracle_cem": executed + e.oracle_candidates * e.oracle_cem_horizon
                    * (1 + e.oracle_cem_iterations) * cal.action_s}
-    # rows: (label, method, plan settings, whether it trains a run of its own, trajectories)
-    rows = [(m, m, p, True, 0) for m in cfg.study.methods]
+    # rows: (label, method, plan settings, whether it trains a run of its own, trajectories,
+    # the training step's cost relative to the method's default)
+    rows = [(m, m, p, True, 0, _step_factor(cfg.method_config(m), t.batch_size))
+            for m in cfg.study.methods]
     for label, overrides in cfg.study_variants().items():
         vcfg = apply_overrides(cfg, list(overrides))
         trains = vcfg.train != t or any(o.startswith("models.") or (
             o.startswith("model.") and not o.startswith("model.method=")) for o in overrides)
-        rows.append((label, vcfg.model.method, vcfg.plan, trains, vcfg.train.trajectories))
+        rows.append((label, vcfg.model.method, vcfg.plan, trains, vcfg.train.trajectories,
+                     _step_factor(vcfg.model, vcfg.train.batch_size)))
     stages: dict[str, float] = {}
     for condition in ("nodr", "dr") if cfg.study.dr else ("nodr",):
         stages[f"collect/{condition}"] = collect_s
         for c in ("noop", *[c for c in cfg.study.controllers if c != "noop"]):
             stages[f"eval/{c}/{condition}"] = eval_s(
                 controllers[c], oracle_n if c in ORACLES else episodes)
-        for label, method, plan, trains, trajectories in rows:
+        for label, method, plan, trains, trajectories, factor in rows:
             step_s, plan_s = cal.method_cost(method)
+            step_s *= factor
             # a horizon-H plan calls the model H times per scoring round, CEM 1 + its rounds
             plan_s *= plan.horizon * (1 + (plan.cem_iterations if plan.optimizer == "cem"
                                            and plan.horizon > 1 else 0))
