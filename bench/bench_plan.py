@@ -3,10 +3,12 @@
 Run: `python bench/bench_plan.py [--data DIR]`.
 
 1. Per registered method (untrained weights: the cost does not depend on their values), on
-   CPU with one torch thread (as in an evaluation worker): encoding the current image, scoring
+   CPU with one torch thread and freed memory kept in the heap (as in an evaluation worker): encoding the current image, scoring
    K = 100 candidates in ONE batched predict + distance call (ropelab's planner), and scoring
    them one at a time (the CFM reference's loop, `MPCPlanner.score_sequential`). The speed-up
-   is loop time / batched time, measured in the same run.
+   is loop time / batched time, measured in the same run. Beside it, the batched scoring with
+   the current latent repeated K times and `predict` (the planner before `predict_shared`):
+   shared-latent speed-up = repeated time / batched time.
 2. Evaluation throughput of MPC with "ours" (K = 100, 20 actions) on 1 worker and on all cores.
 3. The oracle's cost per action at K = 100 (it drags K + 1 times per action).
 """
@@ -20,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -28,16 +31,28 @@ from bench.common import timeit, write_section  # noqa: E402
 from ropelab.config import Config, EvalConfig, PlanConfig  # noqa: E402
 from ropelab.eval.episodes import make_episode_set  # noqa: E402
 from ropelab.eval.rollout import rollout  # noqa: E402
+from ropelab.models.base import repeat_rows  # noqa: E402
 from ropelab.models.registry import build_method, method_names  # noqa: E402
 from ropelab.plan.controllers import OracleController  # noqa: E402
 from ropelab.plan.mpc import MPCPlanner  # noqa: E402
 from ropelab.plan.samplers import sample_candidates  # noqa: E402
 from ropelab.sim import RopeWorld, goal  # noqa: E402
-from ropelab.utils.device import resolve_device  # noqa: E402
+from ropelab.utils.device import autocast, resolve_device  # noqa: E402
+from ropelab.utils.heap import keep_freed_memory  # noqa: E402
 from ropelab.utils.seeding import make_rng  # noqa: E402
 
 K = 100  # CFM's candidate count
 TARGET = 20.0  # batched scoring must be >= 20x faster than the one-by-one loop
+
+
+def score_repeated(planner: MPCPlanner, latent: torch.Tensor, actions: np.ndarray) -> np.ndarray:
+    """`MPCPlanner.score` of one-step candidates as it was before `predict_shared`: `predict`
+    on K copies of the latent, the same bookkeeping around it (the same costs up to float
+    rounding: tests/plan/test_mpc.py), so the ratio isolates the shared first step."""
+    with torch.inference_mode(), autocast(planner.device, planner.dtype):
+        a = torch.from_numpy(np.ascontiguousarray(actions, dtype=np.float32)).to(planner.device)
+        z = planner.model.predict(repeat_rows(latent, a.shape[0]), a)
+        return planner.model.distance(z, planner.goal).float().cpu().numpy()
 
 
 def bench_scoring(repeat: int) -> tuple[str, dict[str, float]]:
@@ -55,14 +70,17 @@ def bench_scoring(repeat: int) -> tuple[str, dict[str, float]]:
         latent = planner.encode(image)
         t_enc = timeit(lambda: planner.encode(image), repeat=repeat)
         t_batch = timeit(lambda: planner.score(latent, actions), repeat=repeat)
+        t_rep = timeit(lambda: score_repeated(planner, latent, actions), repeat=repeat)
         t_loop = timeit(lambda: planner.score_sequential(latent, actions),
                         repeat=max(3, repeat // 4))
         ratios[name] = t_loop / t_batch
-        rows.append(f"| {name} | {t_enc * 1e3:.2f} | {t_batch * 1e3:.2f} | {t_loop * 1e3:.1f} | "
-                    f"{ratios[name]:.0f}x | {(t_enc + t_batch) * 1e3:.2f} |")
-    table = ("| method | encode 1 image (ms) | score K=100 batched (ms) | score K=100 one by one "
-             "(ms) | scoring speed-up | planning step = encode + batched (ms) |\n"
-             "|---|---|---|---|---|---|\n" + "\n".join(rows))
+        rows.append(f"| {name} | {t_enc * 1e3:.2f} | {t_batch * 1e3:.2f} | {t_rep * 1e3:.2f} | "
+                    f"{t_rep / t_batch:.2f}x | {t_loop * 1e3:.1f} | {ratios[name]:.0f}x | "
+                    f"{(t_enc + t_batch) * 1e3:.2f} |")
+    table = ("| method | encode 1 image (ms) | score K=100 batched (ms) | batched, latent repeated "
+             "K times (ms) | shared-latent speed-up | score K=100 one by one (ms) | scoring "
+             "speed-up | planning step = encode + batched (ms) |\n"
+             "|---|---|---|---|---|---|---|---|\n" + "\n".join(rows))
     return table, ratios
 
 
@@ -109,8 +127,15 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=4, help="episodes per goal (goals 90, random)")
     p.add_argument("--oracle-actions", type=int, default=3)
     p.add_argument("--repeat", type=int, default=20)
+    p.add_argument("--default-heap", action="store_true",
+                   help="leave glibc's heap as it is (the evaluation workers keep freed memory, "
+                   "utils/heap.py): run once with and once without to see what that buys; "
+                   "prints only, docs/benchmarks.md keeps the kept-heap run")
     args = p.parse_args()
     torch.set_num_threads(1)
+    heap = "glibc's default heap" if args.default_heap else "freed memory kept"
+    if not args.default_heap:
+        keep_freed_memory()
     table, ratios = bench_scoring(args.repeat)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -129,7 +154,7 @@ def main() -> None:
         episodes = bench_episodes(data, tmp / "run", args.episodes, args.oracle_actions)
     met = [m for m, r in ratios.items() if r >= TARGET]
     missed = [m for m in ratios if m not in met]
-    md = ("### Planning step (CPU, 1 torch thread, untrained weights)\n\n" + table +
+    md = (f"### Planning step (CPU, 1 torch thread, {heap}, untrained weights)\n\n" + table +
           f"\n\nMedians of repeated runs. Target: batched scoring >= {TARGET:.0f}x faster than "
           f"the one-by-one loop. Met: {', '.join(met) or 'none'}."
           + (f" Not met: {', '.join(missed)} (a predict that is compute-bound per candidate, "
@@ -137,7 +162,8 @@ def main() -> None:
              if missed else "") +
           "\n\n### Evaluation throughput\n\n" + episodes)
     print(md)
-    write_section("plan", md)
+    if not args.default_heap:
+        write_section("plan", md)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from ropelab.config import PlanConfig
+from ropelab.models.base import repeat_rows
 from ropelab.models.registry import build_method, method_names
 from ropelab.plan.mpc import MPCPlanner
 from ropelab.plan.samplers import refit_sequences, sample_candidates, sample_sequences
@@ -46,6 +47,22 @@ def test_batched_scores_equal_one_by_one(method, images):
     np.testing.assert_allclose(batched, planner.score_sequential(latent, actions),
                                rtol=1e-4, atol=1e-5)
     assert not planner.model.training
+
+
+@pytest.mark.parametrize("method", method_names())
+def test_predict_shared_equals_predict_on_repeated_rows(method, images):
+    """The planner's first step (`predict_shared`: one latent, K actions) predicts what
+    `predict` does on the latent repeated K times. Up to float32 rounding: a convolution on 1
+    row and on K rows may sum in another order (~1e-6 of values of order 1)."""
+    start, _ = images
+    planner = planner_for(method)
+    actions = torch.from_numpy(sample_candidates(start, make_rng(0), 8))
+    with torch.inference_mode():
+        latent = planner.model.encode(torch.from_numpy(start[None].copy()))
+        shared = planner.model.predict_shared(latent, actions)
+        repeated = planner.model.predict(repeat_rows(latent, 8), actions)
+    assert shared.shape == repeated.shape and shared.shape[0] == 8
+    torch.testing.assert_close(shared, repeated, rtol=1e-5, atol=1e-5)
 
 
 @pytest.mark.parametrize("horizon", [1, 3])

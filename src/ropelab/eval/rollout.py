@@ -32,6 +32,7 @@ from ropelab.plan.controllers import Controller, build_controller
 from ropelab.sim.world import RopeWorld
 from ropelab.task import geom_error, mask_iou, mask_xor
 from ropelab.utils.device import resolve_device
+from ropelab.utils.heap import keep_freed_memory
 from ropelab.utils.seeding import make_rng
 
 
@@ -78,6 +79,10 @@ def run_episode(controller: Controller, world: RopeWorld, episode: Episode, acti
 
 
 def _build(spec: RolloutSpec) -> tuple[Controller, RopeWorld]:
+    # An evaluation is long and, for the visual forward model, allocation-heavy (K predicted
+    # images of 64 channels per action): glibc would map and fault them in afresh every action
+    # (utils/heap.py; bench/bench_plan.py measures it). Computation is unchanged.
+    keep_freed_memory()
     controller = build_controller(spec.controller, spec.plan, spec.eval,
                                   resolve_device(spec.device))
     return controller, RopeWorld(spec.sim)

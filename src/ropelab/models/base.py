@@ -1,7 +1,7 @@
 """The one interface every method implements, and the image conversion they share.
 
 The trainer calls only `loss` (and picks the data set view from `data_kind`); the planner calls
-only `encode`, `predict`, `distance`. Optional hooks have no-op defaults here, so neither the
+only `encode`, `predict`, `distance` (and the hook `predict_shared`). Optional hooks have no-op defaults here, so neither the
 trainer nor the planner ever asks `hasattr`. A method's settings are its `config_class`, a
 `MethodConfig` subclass the registry builds it with (`Cls(cfg)`, cfg in `self.cfg`).
 """
@@ -26,6 +26,16 @@ def obs_to_float(obs_uint8: Tensor, channels_last: bool = True) -> Tensor:
     if channels_last:
         x = x.contiguous(memory_format=torch.channels_last)
     return x
+
+
+def repeat_rows(latent: Tensor, k: int) -> Tensor:
+    """(1, ...) -> (K, ...) copies, keeping a channels-last layout (image latents of the visual
+    forward model): converting it to NCHW costs its convolutions ~25% on CPU."""
+    rows = latent.expand(k, *latent.shape[1:])
+    channels_last = latent.dim() == 4 and not latent.is_contiguous() and \
+        latent.is_contiguous(memory_format=torch.channels_last)
+    return rows.contiguous(memory_format=torch.channels_last if channels_last
+                           else torch.contiguous_format)
 
 
 class WorldModel(nn.Module):
@@ -68,6 +78,13 @@ class WorldModel(nn.Module):
         raise NotImplementedError
 
     # ---- optional hooks (no-op defaults) -------------------------------------------------
+    def predict_shared(self, latent: Tensor, action: Tensor) -> Tensor:
+        """One step from ONE latent (1, ...) under K actions (K, 4) -> (K, ...): the planner's
+        first step, where every candidate starts from the current image. By default the latent
+        is repeated K times and `predict` runs; a model whose prediction starts with work that
+        does not depend on the action overrides it to do that work once."""
+        return self.predict(repeat_rows(latent, action.shape[0]), action)
+
     def sequence_length(self) -> int:
         """Window length T of "sequence" batches; only asked when `data_kind` is "sequence"."""
         raise NotImplementedError(f"{type(self).__name__} reads sequences: say how long")

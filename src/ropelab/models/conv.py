@@ -99,7 +99,8 @@ class PixelForwardNet(nn.Module):
     """(image (B, 3, 64, 64) in [-1, 1], action (B, A)) -> predicted next image (B, 3, 64, 64).
 
     U-Net with per-scale multiplicative action gains (CFM's PixelForwardModel; module doc).
-    The output is linear (not squashed), as in CFM: the MSE target is in [-1, 1].
+    The output is linear (not squashed), as in CFM: the MSE target is in [-1, 1]. One image
+    (1, 3, 64, 64) with B actions gives B predictions: the action-free encoder runs once.
     """
 
     def __init__(self, action_dim: int = ACTION_DIM) -> None:

@@ -13,7 +13,8 @@ Design choices and why:
   dtype, so bf16 training does not round the loss. Beyond the paper, `rope_weight` > 0 weights
   the rope pixels of the target image up (`losses.pixel_sq_error`; 0, the default, is CFM's).
 - Planning: the "latent" is the image (float (B, 3, 64, 64) in [-1, 1]); `predict` is the
-  network; `distance` is the per-sample pixel MSE to the goal image. CFM ranks candidates by the
+  network, and `predict_shared` the same network on the one current image, whose action-free
+  encoder then runs once for all K candidates; `distance` is the per-sample pixel MSE to the goal image. CFM ranks candidates by the
   L2 norm of the same difference (cfm/evaluate_planning.py), which orders them identically.
 - Figure: rows o_t, true o_{t+1}, predicted o_{t+1}, so a copy-the-input model (a common failure
   when the rope moves little) is visible at a glance.
@@ -66,6 +67,12 @@ class VisualForward(WorldModel):
         return obs_to_signed(obs_uint8)
 
     def predict(self, latent: Tensor, action: Tensor) -> Tensor:
+        return self.net(latent, action)
+
+    def predict_shared(self, latent: Tensor, action: Tensor) -> Tensor:
+        # The U-Net's encoder and its first up-convolution do not see the action: run them on
+        # the one image and let the action gains broadcast it to K rows (~2.5x fewer FLOPs at
+        # K = 100; bench/bench_plan.py measures the planning step).
         return self.net(latent, action)
 
     def distance(self, latent: Tensor, goal: Tensor) -> Tensor:

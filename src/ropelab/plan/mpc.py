@@ -2,8 +2,8 @@
 
 Per step (paper §item 7, CFM's planner): sample K candidate actions on the rope, predict each
 next latent from the current one, execute the candidate whose prediction is nearest the goal
-latent. The current image is encoded once and the latent expanded to K rows, so all K
-candidates go through ONE batched `predict` + `distance` call (CFM's reference loops over the
+latent. The current image is encoded once and its latent shared by the K candidates, so all
+K go through ONE batched `predict_shared` + `distance` call (CFM's reference loops over the
 candidates one at a time; `score_sequential` keeps that loop as the reference for tests and
 bench/bench_plan.py). The goal is encoded once per episode (`set_goal`).
 
@@ -27,16 +27,6 @@ from ropelab.utils.device import autocast, resolve_precision
 from ropelab.utils.errors import UserError
 
 OPTIMIZERS = ("random", "cem")
-
-
-def repeat_rows(latent: Tensor, k: int) -> Tensor:
-    """(1, ...) -> (K, ...) copies, keeping a channels-last layout (image latents of the visual
-    forward model): converting it to NCHW costs its convolutions ~25% on CPU."""
-    rows = latent.expand(k, *latent.shape[1:])
-    channels_last = latent.dim() == 4 and not latent.is_contiguous() and \
-        latent.is_contiguous(memory_format=torch.channels_last)
-    return rows.contiguous(memory_format=torch.channels_last if channels_last
-                           else torch.contiguous_format)
 
 
 class MPCPlanner:
@@ -79,10 +69,10 @@ class MPCPlanner:
         seq = actions[:, None] if actions.ndim == 2 else actions  # (K, H, 4)
         with torch.inference_mode(), autocast(self.device, self.dtype):
             a = torch.from_numpy(np.ascontiguousarray(seq, dtype=np.float32)).to(self.device)
-            k = a.shape[0]
-            z = repeat_rows(latent, k)  # (K, ...) the same latent K times
+            z = latent  # (1, ...): every candidate starts from it
             for h in range(a.shape[1]):
-                z = self.model.predict(z, a[:, h])
+                z = (self.model.predict_shared(z, a[:, h]) if h == 0
+                     else self.model.predict(z, a[:, h]))
                 if self.plan.project_predictions:
                     z = self.model.project(z)
             return self.model.distance(z, self.goal).float().cpu().numpy()
