@@ -32,10 +32,12 @@ from ropelab.utils.timing import median_seconds
 # one action at K = 100), per autocast precision. Measured with
 # `python -c "from ropelab.estimate import calibrate; print(calibrate(methods=ALL))"` on the
 # 2-core Xeon (AMX-bf16) of docs/benchmarks.md; ratios move less across CPUs than seconds do.
+# visual_forward's fp32 planning ratio is re-measured on the 2-core EPYC (2026-12-18) after
+# `predict_shared` and the evaluation workers' kept heap (29.6); its bf16 one predates both.
 METHOD_RATIOS: dict[str, dict[str, tuple[float, float]]] = {
     "bfloat16": {"ours": (1.0, 1.0), "cfm": (0.8, 0.55), "visual_forward": (1.4, 23.0),
                  "autoencoder": (1.4, 0.6), "planet": (0.5, 0.75)},
-    "float32": {"ours": (1.0, 1.0), "cfm": (1.3, 1.1), "visual_forward": (1.05, 65.0),
+    "float32": {"ours": (1.0, 1.0), "cfm": (1.3, 1.1), "visual_forward": (1.05, 30.0),
                 "autoencoder": (1.45, 0.75), "planet": (0.2, 0.5)},
 }
 PARALLEL_EFFICIENCY = 0.85  # 2 collection workers ran 1.71x one (docs/benchmarks.md)
