@@ -62,7 +62,8 @@ class MPCPlanner:
     def score(self, latent: Tensor, actions: np.ndarray) -> np.ndarray:
         """Costs (K,) of candidate actions (K, 4) or sequences (K, H, 4) from `latent` (1, ...).
 
-        One batched `predict` per step of the horizon and one `distance` call in all.
+        One batched model call per step of the horizon (`predict_shared` from the one latent
+        first, then `predict` on K rows) and one `distance` call in all.
         """
         if self.goal is None:
             raise RuntimeError("MPCPlanner.set_goal must be called before planning")
