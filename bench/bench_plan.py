@@ -3,12 +3,13 @@
 Run: `python bench/bench_plan.py [--data DIR]`.
 
 1. Per registered method (untrained weights: the cost does not depend on their values), on
-   CPU with one torch thread and freed memory kept in the heap (as in an evaluation worker): encoding the current image, scoring
-   K = 100 candidates in ONE batched predict + distance call (ropelab's planner), and scoring
-   them one at a time (the CFM reference's loop, `MPCPlanner.score_sequential`). The speed-up
-   is loop time / batched time, measured in the same run. Beside it, the batched scoring with
-   the current latent repeated K times and `predict` (the planner before `predict_shared`):
-   shared-latent speed-up = repeated time / batched time.
+   CPU with one torch thread and freed memory kept in the heap (as in an evaluation worker):
+   encoding the current image, scoring K = 100 candidates in ONE batched predict + distance
+   call (ropelab's planner), and scoring them one at a time (the CFM reference's loop, `MPCPlanner.score_sequential`). The speed-up
+   is loop time / batched time, measured in the same run. Beside it, the same batched scoring
+   with the first step on the base class's default `predict_shared` (the latent repeated K
+   times, then `predict`: the planner before visual_forward's override): shared-latent
+   speed-up = repeated time / batched time.
 2. Evaluation throughput of MPC with "ours" (K = 100, 20 actions) on 1 worker and on all cores.
 3. The oracle's cost per action at K = 100 (it drags K + 1 times per action).
 """
@@ -16,6 +17,7 @@ Run: `python bench/bench_plan.py [--data DIR]`.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import tempfile
@@ -31,13 +33,13 @@ from bench.common import timeit, write_section  # noqa: E402
 from ropelab.config import Config, EvalConfig, PlanConfig  # noqa: E402
 from ropelab.eval.episodes import make_episode_set  # noqa: E402
 from ropelab.eval.rollout import rollout  # noqa: E402
-from ropelab.models.base import repeat_rows  # noqa: E402
+from ropelab.models.base import WorldModel  # noqa: E402
 from ropelab.models.registry import build_method, method_names  # noqa: E402
 from ropelab.plan.controllers import OracleController  # noqa: E402
 from ropelab.plan.mpc import MPCPlanner  # noqa: E402
 from ropelab.plan.samplers import sample_candidates  # noqa: E402
 from ropelab.sim import RopeWorld, goal  # noqa: E402
-from ropelab.utils.device import autocast, resolve_device  # noqa: E402
+from ropelab.utils.device import resolve_device  # noqa: E402
 from ropelab.utils.heap import keep_freed_memory  # noqa: E402
 from ropelab.utils.seeding import make_rng  # noqa: E402
 
@@ -46,13 +48,15 @@ TARGET = 20.0  # batched scoring must be >= 20x faster than the one-by-one loop
 
 
 def score_repeated(planner: MPCPlanner, latent: torch.Tensor, actions: np.ndarray) -> np.ndarray:
-    """`MPCPlanner.score` of one-step candidates as it was before `predict_shared`: `predict`
-    on K copies of the latent, the same bookkeeping around it (the same costs up to float
-    rounding: tests/plan/test_mpc.py), so the ratio isolates the shared first step."""
-    with torch.inference_mode(), autocast(planner.device, planner.dtype):
-        a = torch.from_numpy(np.ascontiguousarray(actions, dtype=np.float32)).to(planner.device)
-        z = planner.model.predict(repeat_rows(latent, a.shape[0]), a)
-        return planner.model.distance(z, planner.goal).float().cpu().numpy()
+    """`planner.score` with the model's first step on the base class's default (the latent
+    repeated K times, then `predict`: the planner before `predict_shared`), so the ratio
+    isolates the shared first step (the same costs up to float rounding: tests/plan/test_mpc.py)."""
+    model = planner.model
+    model.predict_shared = functools.partial(WorldModel.predict_shared, model)
+    try:
+        return planner.score(latent, actions)
+    finally:
+        del model.predict_shared
 
 
 def bench_scoring(repeat: int) -> tuple[str, dict[str, float]]:

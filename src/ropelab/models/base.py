@@ -1,9 +1,10 @@
 """The one interface every method implements, and the image conversion they share.
 
 The trainer calls only `loss` (and picks the data set view from `data_kind`); the planner calls
-only `encode`, `predict`, `distance` (and the hook `predict_shared`). Optional hooks have no-op defaults here, so neither the
-trainer nor the planner ever asks `hasattr`. A method's settings are its `config_class`, a
-`MethodConfig` subclass the registry builds it with (`Cls(cfg)`, cfg in `self.cfg`).
+only `encode`, `predict`, `distance` (and the hook `predict_shared`). Optional hooks have no-op
+defaults here, so neither the trainer nor the planner ever asks `hasattr`. A method's settings
+are its `config_class`, a `MethodConfig` subclass the registry builds it with (`Cls(cfg)`, cfg
+in `self.cfg`).
 """
 
 from __future__ import annotations

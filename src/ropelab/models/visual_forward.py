@@ -14,8 +14,9 @@ Design choices and why:
   the rope pixels of the target image up (`losses.pixel_sq_error`; 0, the default, is CFM's).
 - Planning: the "latent" is the image (float (B, 3, 64, 64) in [-1, 1]); `predict` is the
   network, and `predict_shared` the same network on the one current image, whose action-free
-  encoder then runs once for all K candidates; `distance` is the per-sample pixel MSE to the goal image. CFM ranks candidates by the
-  L2 norm of the same difference (cfm/evaluate_planning.py), which orders them identically.
+  encoder then runs once for all K candidates; `distance` is the per-sample pixel MSE to the
+  goal image. CFM ranks candidates by the L2 norm of the same difference
+  (cfm/evaluate_planning.py), which orders them identically.
 - Figure: rows o_t, true o_{t+1}, predicted o_{t+1}, so a copy-the-input model (a common failure
   when the rope moves little) is visible at a glance.
 - Settings: only the loss's `rope_weight` (the network is CFM's, fixed).
