@@ -5,7 +5,9 @@
 # Extra rows: multi-step CEM planning (horizon 3 and 5), random-shift augmentation (±4 px, one
 # shift per transition pair, or one per frame), and `oracle_cem`, the oracle with a CEM search
 # over 3 true-simulator actions, which separates what the planner can do from what the model
-# gets wrong. Every row runs the same 30 episodes per goal (the oracles the first 15).
+# gets wrong; shifts per frame trained 20 epochs instead of 5; 64 rotated copies of each
+# next frame as extra negatives (`model.rotation_negatives`), and the same run planning with
+# its predictions projected onto the encoder's norm. Every row runs the same 30 episodes per goal (the oracles the first 15).
 models:                 # beyond the paper, chosen on validation episodes (docs/results.md,
   planet:               # "Fair baselines"): the rope's pixels weigh more in the reconstruction
     rope_weight: 10
@@ -31,8 +33,11 @@ study:
   controllers: ["random", "noop", "oracle", "oracle_cem"]
   diagnostics: true     # a table of representation diagnostics per run (~20 s each)
   seeds: [0, 1, 2]
-  single_seed_methods: ["visual_forward", "ours cem h5", "cfm cem h5",
-                        "ours shift4 independent"]
+  # Three training seeds for the paper's comparison (ours, cfm, their CEM h3 rows); one for
+  # the rest, which keeps the profile at ~2.5 h of fp32 CPU (the estimate it prints).
+  single_seed_methods: ["visual_forward", "ours cem h5", "cfm cem h5", "ours shift4",
+                        "ours shift4 independent", "cfm shift4",
+                        "ours shift4 independent e20", "ours rot64", "ours rot64 projected"]
   variants:
     ours cem h3: ["model.method=ours", "plan.horizon=3", "plan.optimizer=cem"]
     ours cem h5: ["model.method=ours", "plan.horizon=5", "plan.optimizer=cem"]
@@ -42,3 +47,8 @@ study:
     ours shift4 independent: ["model.method=ours", "train.augment_shift=4",
                               "train.augment_pairs=independent"]
     cfm shift4: ["model.method=cfm", "train.augment_shift=4"]
+    ours shift4 independent e20: ["model.method=ours", "train.augment_shift=4",
+                                  "train.augment_pairs=independent", "train.epochs=20"]
+    ours rot64: ["model.method=ours", "model.rotation_negatives=64"]
+    ours rot64 projected: ["model.method=ours", "model.rotation_negatives=64",
+                           "plan.project_predictions=true"]
