@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from ropelab.study import reproduce
-from ropelab.study_report import TABLES, markdown_to_html, paper_numbers, table_rows
+from ropelab.study_report import TABLES, Row, markdown_to_html, paper_numbers, table_rows
 
 # The smallest real study: one method, one controller, no DR.
 TINY = ["study.methods=[cfm]", "study.controllers=[noop]", "study.dr=false",
@@ -171,3 +171,40 @@ def test_a_scaling_study_trains_on_prefixes_and_plots_g(tmp_path_factory):
     assert "## Scaling (nodr): gap closure G against training transitions" in md
     assert "| method | 6 | 12 | 18 |" in md and "| cfm (1 seed) | " in md
     assert (study / "figures" / "scaling-nodr.png").stat().st_size > 1000
+
+
+def _diagnosed_runs(tmp_path, values: list[float]) -> dict:
+    """One Row per value: a run whose diagnostics say `value` for the probe R² and
+    0.5 * value for its one-step error (and 1.0 for 'nothing moves')."""
+    from ropelab.utils.io import write_json
+
+    rows = {}
+    for i, v in enumerate(values):
+        run = f"m{i}-nodr-x"
+        write_json(tmp_path / "diagnostics" / "nodr" / run / "diagnostics.json",
+                   {"probe": {"r2_test": v},
+                    "one_step": {"error": {"predicted": 0.5 * v, "no_move": 1.0}}})
+        rows[f"m{i}"] = Row("model", [{"run": f"runs/{run}"}])
+    return rows
+
+
+def test_diagnostics_vs_planning_ranks_runs_and_skips_plan_only_rows(tmp_path):
+    """A diagnostic that orders the runs exactly as G gets ρ = +1 and a small permutation p
+    (exact p for 6 runs: 2/720 = 0.003); a plan-only variant reuses a run and is not a point;
+    with fewer than 5 runs there is no table."""
+    from ropelab.study_report import diagnostics_vs_planning
+
+    values = [0.1, 0.3, 0.2, 0.6, 0.5, 0.4]
+    rows = _diagnosed_runs(tmp_path, values)
+    g = {label: (v,) for label, v in zip(rows, values)}
+    # first in the table, so it would claim m0's run (and break the ranking) if counted
+    rows = {"m0 cem": Row("model", [{"run": "runs/m0-nodr-x"}]), **rows}
+    g["m0 cem"] = (5.0,)
+    md = diagnostics_vs_planning(tmp_path, "nodr", rows, g, {"m0 cem": ["plan.horizon=3"]})
+    line = next(x for x in md.splitlines() if x.startswith("| probe R² |"))
+    rho, p, n = (c.strip() for c in line.split("|")[2:5])
+    assert rho == "+1.00" and n == "6" and float(p) < 0.02
+    # the one-step error over 'nothing moves' is unit-free, so it is correlated too
+    assert "| one-step error / no-move | +1.00 |" in md
+    few = {k: rows[k] for k in list(rows)[:4]}
+    assert diagnostics_vs_planning(tmp_path, "nodr", few, g, {}) == ""

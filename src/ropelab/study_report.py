@@ -192,27 +192,102 @@ DIAGNOSTICS = (("random pairs ρ", ("distance_vs_geom_error", "random", "spearma
                ("15° / ⊥, true", ("angle_sweep", "mean", "step_over_perpendicular_true")))
 
 
+def _diagnostics_of(study: Path, condition: str, result: dict[str, Any]) -> dict | None:
+    """The diagnostics.json of the run behind one evaluation, if that run was diagnosed."""
+    path = (study / "diagnostics" / condition / Path(result["run"]).name / "diagnostics.json"
+            if result.get("run") else None)
+    return read_json(path) if path is not None and path.is_file() else None
+
+
+def _diagnostic_value(diagnostics: dict, keys: tuple[str, ...]) -> float | None:
+    """One quantity of a diagnostics.json by its key path; None where the run lacks it."""
+    d: Any = diagnostics
+    for k in keys:
+        d = d.get(k) if isinstance(d, dict) else None
+    return float(d) if isinstance(d, (int, float)) else None
+
+
 def _diagnostics_table(study: Path, condition: str, rows: dict[str, Row]) -> str:
     """One line per method with diagnostics: each quantity's mean over its runs' seeds."""
     lines = ["| method | " + " | ".join(name for name, _ in DIAGNOSTICS) + " |",
              "|---|" + "---:|" * len(DIAGNOSTICS)]
     for label, row in rows.items():
-        found = [read_json(p) for r in row.results if r.get("run")
-                 if (p := study / "diagnostics" / condition / Path(r["run"]).name
-                     / "diagnostics.json").is_file()]
+        found = [d for r in row.results if (d := _diagnostics_of(study, condition, r))]
         if not found:
             continue
         cells = []
         for _, keys in DIAGNOSTICS:
-            values = []
-            for d in found:
-                for k in keys:
-                    d = d.get(k) if isinstance(d, dict) else None
-                if isinstance(d, (int, float)):
-                    values.append(float(d))
+            values = [v for d in found if (v := _diagnostic_value(d, keys)) is not None]
             cells.append(f"{np.mean(values):.2f}" if values else "–")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n" if len(lines) > 2 else ""
+
+
+# The one-step errors are in each model's own distance (a pixel MSE for visual_forward, a
+# latent distance for the contrastive models): across methods only their ratio to 'nothing
+# moves' compares. The truth's columns are the same for every run.
+UNIT_BEARING = ("one-step error", "projected", "no-move error")
+
+
+def _unitless_diagnostics() -> list[tuple[str, Any]]:
+    """(name, diagnostics.json -> value or None) for every diagnostic that compares across
+    methods: the unit-free columns, and the one-step errors over 'nothing moves'."""
+    keys = dict(DIAGNOSTICS)
+    out: list[tuple[str, Any]] = [
+        (name, lambda d, k=k: _diagnostic_value(d, k)) for name, k in DIAGNOSTICS
+        if name not in UNIT_BEARING and not name.endswith("true")]
+
+    def ratio(num: str) -> Any:
+        def value(d: dict) -> float | None:
+            a, b = _diagnostic_value(d, keys[num]), _diagnostic_value(d, keys["no-move error"])
+            return a / b if a is not None and b else None
+        return value
+
+    return out + [(f"{num} / no-move", ratio(num)) for num in UNIT_BEARING[:2]]
+
+
+MIN_RUNS_FOR_CORRELATION = 5  # fewer runs than this: a rank correlation says nothing
+PERMUTATIONS = 10_000  # permutation test of a Spearman ρ: p resolved to ~0.01 at p = 0.05
+
+
+def diagnostics_vs_planning(study: Path, condition: str, rows: dict[str, Row],
+                            pooled_g: dict[str, tuple[float, ...]],
+                            variants: dict[str, list[str]]) -> str:
+    """Across trained runs, the Spearman correlation of each diagnostic with the run's pooled
+    G: which property of a representation goes with planning well. One point per run and
+    training seed; a row that only changes the planner (a `plan.` override) reuses its
+    method's run and is left out, so no run counts twice. The p-value is a two-sided
+    permutation test (seeded, so the report is reproducible)."""
+    from ropelab.eval.diagnostics import rank_average, spearman
+
+    points: dict[str, tuple[float, dict]] = {}  # run name -> (G, diagnostics)
+    for label, row in rows.items():
+        if any(o.startswith("plan.") for o in variants.get(label, [])):
+            continue
+        for result, g in zip(row.results, pooled_g.get(label, ())):
+            d = _diagnostics_of(study, condition, result)
+            if d is not None and np.isfinite(g):
+                points.setdefault(Path(result["run"]).name, (float(g), d))
+    if len(points) < MIN_RUNS_FOR_CORRELATION:
+        return ""
+    rng = np.random.default_rng(0)
+    lines = ["| diagnostic | Spearman ρ with G | p (permutation) | runs |", "|---|---:|---:|---:|"]
+    for name, value in _unitless_diagnostics():
+        pairs = [(g, v) for g, d in points.values() if (v := value(d)) is not None]
+        if len(pairs) < MIN_RUNS_FOR_CORRELATION:
+            continue
+        g, v = (np.array(x) for x in zip(*pairs))
+        rho = spearman(v, g)
+        if not np.isfinite(rho):
+            continue  # a diagnostic with one value for every run ranks nothing
+        # Spearman is Pearson on ranks: permute G's centred ranks, correlate all at once
+        rv, rg = (r - r.mean() for r in (rank_average(v), rank_average(g)))
+        shuffled = rng.permuted(np.broadcast_to(rg, (PERMUTATIONS, rg.size)), axis=1)
+        null = shuffled @ rv / max(float(np.sqrt((rv @ rv) * (rg @ rg))), 1e-300)
+        # 1e-9 absorbs float rounding, so a shuffle tying the observed ρ counts as extreme
+        p = (1 + int((np.abs(null) >= abs(rho) - 1e-9).sum())) / (PERMUTATIONS + 1)
+        lines.append(f"| {name} | {rho:+.2f} | {p:.3f} | {len(pairs)} |")
+    return "\n".join(lines) + "\n"
 
 
 def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) -> list[str]:
@@ -331,6 +406,16 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
                   "to the ropes 15° off the goal over that to the perpendicular one (15° / "
                   "⊥; far below the truth's means the latent is flat near the goal); mean "
                   "over the row's seeds.\n", diag]
+        across = diagnostics_vs_planning(
+            study, condition, {m: rows[m] for m in methods},
+            {m: gaps[m][stats.POOLED].seed_means for m in methods} if "noop" in errors
+            and "oracle" in errors else {}, variants)
+        if across:
+            parts += ["\nWhich diagnostic goes with planning well: across the trained runs "
+                      "(one point per run and training seed; rows that change only the planner "
+                      "reuse a run and are left out), the Spearman rank correlation of each "
+                      "diagnostic with the run's pooled G, and a two-sided permutation p-value "
+                      f"({PERMUTATIONS:,} shuffles of G).\n", across]
     if full:
         from ropelab.eval.report import write_comparison
 
