@@ -88,3 +88,19 @@ def test_rotated_negatives_cost_their_frames():
     # 64 rotated frames beside the 2 x 128 of a batch, each ROTATION_NEGATIVE_COST of one
     # (float rounding only: 1e-9)
     assert ratio == pytest.approx(1 + ROTATION_NEGATIVE_COST * 64 / 256, rel=1e-9)
+
+
+def test_a_variant_that_repeats_a_training_is_not_estimated_again():
+    """The study reuses a run that an earlier row trains with the same settings (it records
+    no stage for the copy), so the estimate must not count that training twice: a plan-only
+    variant of a variant plans, and trains nothing."""
+    cfg = resolve_profile("demo")
+    cfg.study.variants = {
+        "ours rot64": ("model.method=ours", "model.rotation_negatives=64"),
+        "ours rot64 projected": ("model.method=ours", "model.rotation_negatives=64",
+                                 "plan.project_predictions=true"),
+        "ours cem h3": ("model.method=ours", "plan.horizon=3", "plan.optimizer=cem")}
+    stages = estimate(cfg, _calibration())
+    assert "train/ours rot64/nodr" in stages and "eval/ours rot64 projected/nodr" in stages
+    assert "train/ours rot64 projected/nodr" not in stages
+    assert "train/ours cem h3/nodr" not in stages and "eval/ours cem h3/nodr" in stages

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ropelab.config import Config, PlanConfig, SimConfig, apply_overrides
+from ropelab.config import Config, PlanConfig, SimConfig, apply_overrides, config_hash
 from ropelab.utils.timing import median_seconds
 
 # Step and planning cost of each method relative to `ours` (train step at batch 128, planning
@@ -211,15 +211,19 @@ def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
                    "oracle_cem": executed + e.oracle_candidates * e.oracle_cem_horizon
                    * (1 + e.oracle_cem_iterations) * cal.action_s}
     # rows: (label, method, plan settings, whether it trains a run of its own, trajectories,
-    # the training step's cost relative to the method's default)
-    rows = [(m, m, p, True, 0, _step_factor(cfg.method_config(m), t.batch_size))
-            for m in cfg.study.methods]
-    for label, overrides in cfg.study_variants().items():
-        vcfg = apply_overrides(cfg, list(overrides))
-        trains = vcfg.train != t or any(o.startswith("models.") or (
-            o.startswith("model.") and not o.startswith("model.method=")) for o in overrides)
-        rows.append((label, vcfg.model.method, vcfg.plan, trains, vcfg.train.trajectories,
-                     _step_factor(vcfg.model, vcfg.train.batch_size)))
+    # the training step's cost relative to the method's default). A row trains only if no
+    # earlier row trains the same model and training settings: the study reuses that run
+    # (a plan-only variant, or one that repeats another variant's training).
+    rows = []
+    trained: set[str] = set()
+    for label, vcfg in [(m, cfg) for m in cfg.study.methods] + [
+            (label, apply_overrides(cfg, list(o))) for label, o in cfg.study_variants().items()]:
+        method = label if vcfg is cfg else vcfg.model.method
+        model = vcfg.method_config(method)
+        key = config_hash(model, vcfg.train)
+        rows.append((label, method, vcfg.plan, key not in trained, vcfg.train.trajectories,
+                     _step_factor(model, vcfg.train.batch_size)))
+        trained.add(key)
     stages: dict[str, float] = {}
     for condition in ("nodr", "dr") if cfg.study.dr else ("nodr",):
         stages[f"collect/{condition}"] = collect_s
