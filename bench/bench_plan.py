@@ -5,8 +5,9 @@ Run: `python bench/bench_plan.py [--data DIR]`.
 1. Per registered method (untrained weights: the cost does not depend on their values), on
    CPU with one torch thread and freed memory kept in the heap (as in an evaluation worker):
    encoding the current image, scoring K = 100 candidates in ONE batched predict + distance
-   call (ropelab's planner), and scoring them one at a time (the CFM reference's loop, `MPCPlanner.score_sequential`). The speed-up
-   is loop time / batched time, measured in the same run. Beside it, the same batched scoring
+   call (ropelab's planner), and scoring them one at a time (the CFM reference's loop,
+   `MPCPlanner.score_sequential`). The speed-up is loop time / batched time, measured in the
+   same run. Beside it, the same batched scoring
    with the first step on the base class's default `predict_shared` (the latent repeated K
    times, then `predict`: the planner before visual_forward's override): shared-latent
    speed-up = repeated time / batched time.

@@ -192,7 +192,7 @@ def test_diagnostics_vs_planning_ranks_runs_and_skips_plan_only_rows(tmp_path):
     """A diagnostic that orders the runs exactly as G gets ρ = +1 and a small permutation p
     (exact p for 6 runs: 2/720 = 0.003); a plan-only variant reuses a run and is not a point;
     with fewer than 5 runs there is no table."""
-    from ropelab.study_report import diagnostics_vs_planning
+    from ropelab.study_report import _diagnostics_of, diagnostics_vs_planning
 
     values = [0.1, 0.3, 0.2, 0.6, 0.5, 0.4]
     rows = _diagnosed_runs(tmp_path, values)
@@ -200,11 +200,13 @@ def test_diagnostics_vs_planning_ranks_runs_and_skips_plan_only_rows(tmp_path):
     # first in the table, so it would claim m0's run (and break the ranking) if counted
     rows = {"m0 cem": Row("model", [{"run": "runs/m0-nodr-x"}]), **rows}
     g["m0 cem"] = (5.0,)
-    md = diagnostics_vs_planning(tmp_path, "nodr", rows, g, {"m0 cem": ["plan.horizon=3"]})
+    diagnostics = {label: [_diagnostics_of(tmp_path, "nodr", r) for r in row.results]
+                   for label, row in rows.items()}
+    md = diagnostics_vs_planning(rows, diagnostics, g, {"m0 cem": ["plan.horizon=3"]})
     line = next(x for x in md.splitlines() if x.startswith("| probe R² |"))
     rho, p, n = (c.strip() for c in line.split("|")[2:5])
     assert rho == "+1.00" and n == "6" and float(p) < 0.02
     # the one-step error over 'nothing moves' is unit-free, so it is correlated too
     assert "| one-step error / no-move | +1.00 |" in md
     few = {k: rows[k] for k in list(rows)[:4]}
-    assert diagnostics_vs_planning(tmp_path, "nodr", few, g, {}) == ""
+    assert diagnostics_vs_planning(few, diagnostics, g, {}) == ""

@@ -207,12 +207,12 @@ def _diagnostic_value(diagnostics: dict, keys: tuple[str, ...]) -> float | None:
     return float(d) if isinstance(d, (int, float)) else None
 
 
-def _diagnostics_table(study: Path, condition: str, rows: dict[str, Row]) -> str:
+def _diagnostics_table(diagnostics: dict[str, list[dict | None]]) -> str:
     """One line per method with diagnostics: each quantity's mean over its runs' seeds."""
     lines = ["| method | " + " | ".join(name for name, _ in DIAGNOSTICS) + " |",
              "|---|" + "---:|" * len(DIAGNOSTICS)]
-    for label, row in rows.items():
-        found = [d for r in row.results if (d := _diagnostics_of(study, condition, r))]
+    for label, per_seed in diagnostics.items():
+        found = [d for d in per_seed if d is not None]
         if not found:
             continue
         cells = []
@@ -250,22 +250,23 @@ MIN_RUNS_FOR_CORRELATION = 5  # fewer runs than this: a rank correlation says no
 PERMUTATIONS = 10_000  # permutation test of a Spearman ρ: p resolved to ~0.01 at p = 0.05
 
 
-def diagnostics_vs_planning(study: Path, condition: str, rows: dict[str, Row],
+def diagnostics_vs_planning(rows: dict[str, Row], diagnostics: dict[str, list[dict | None]],
                             pooled_g: dict[str, tuple[float, ...]],
                             variants: dict[str, list[str]]) -> str:
     """Across trained runs, the Spearman correlation of each diagnostic with the run's pooled
     G: which property of a representation goes with planning well. One point per run and
     training seed; a row that only changes the planner (a `plan.` override) reuses its
     method's run and is left out, so no run counts twice. The p-value is a two-sided
-    permutation test (seeded, so the report is reproducible)."""
-    from ropelab.eval.diagnostics import rank_average, spearman
+    permutation test (seeded, so the report is reproducible). `diagnostics` holds each row's
+    diagnostics.json per seed (None: not diagnosed), in the order of its results."""
+    from ropelab.eval.diagnostics import rank_average
 
     points: dict[str, tuple[float, dict]] = {}  # run name -> (G, diagnostics)
     for label, row in rows.items():
         if any(o.startswith("plan.") for o in variants.get(label, [])):
             continue
-        for result, g in zip(row.results, pooled_g.get(label, ())):
-            d = _diagnostics_of(study, condition, result)
+        for result, d, g in zip(row.results, diagnostics.get(label, ()),
+                                pooled_g.get(label, ())):
             if d is not None and np.isfinite(g):
                 points.setdefault(Path(result["run"]).name, (float(g), d))
     if len(points) < MIN_RUNS_FOR_CORRELATION:
@@ -277,13 +278,14 @@ def diagnostics_vs_planning(study: Path, condition: str, rows: dict[str, Row],
         if len(pairs) < MIN_RUNS_FOR_CORRELATION:
             continue
         g, v = (np.array(x) for x in zip(*pairs))
-        rho = spearman(v, g)
-        if not np.isfinite(rho):
+        # Spearman is Pearson on centred ranks; the shuffles permute G's ranks, all at once
+        rg, rv = (r - r.mean() for r in (rank_average(g), rank_average(v)))
+        norm = float(np.sqrt((rv @ rv) * (rg @ rg)))
+        if norm == 0:
             continue  # a diagnostic with one value for every run ranks nothing
-        # Spearman is Pearson on ranks: permute G's centred ranks, correlate all at once
-        rv, rg = (r - r.mean() for r in (rank_average(v), rank_average(g)))
+        rho = float(rv @ rg) / norm
         shuffled = rng.permuted(np.broadcast_to(rg, (PERMUTATIONS, rg.size)), axis=1)
-        null = shuffled @ rv / max(float(np.sqrt((rv @ rv) * (rg @ rg))), 1e-300)
+        null = shuffled @ rv / norm
         # 1e-9 absorbs float rounding, so a shuffle tying the observed ρ counts as extreme
         p = (1 + int((np.abs(null) >= abs(rho) - 1e-9).sum())) / (PERMUTATIONS + 1)
         lines.append(f"| {name} | {rho:+.2f} | {p:.3f} | {len(pairs)} |")
@@ -386,7 +388,10 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
                   "about 20 for a straight rope, 1–4 crumpled; `task.rope_axis`). Tells "
                   "\"laid straight, but the wrong way\" from \"not straightened\".\n",
                   axis_table(shown, goals)]
-    diag = _diagnostics_table(study, condition, {m: rows[m] for m in methods})
+    # each row's diagnostics.json per seed, read once for both tables
+    diagnostics = {m: [_diagnostics_of(study, condition, r) for r in rows[m].results]
+                   for m in methods}
+    diag = _diagnostics_table(diagnostics)
     if diag and full:
         parts += ["\nRepresentation diagnostics (no planner; held-out test frames, "
                   "docs/evaluation.md): Spearman rank correlation of the planner's latent "
@@ -407,7 +412,7 @@ def _table_section(study: Path, table: str, figures: Path, cfg: dict[str, Any]) 
                   "⊥; far below the truth's means the latent is flat near the goal); mean "
                   "over the row's seeds.\n", diag]
         across = diagnostics_vs_planning(
-            study, condition, {m: rows[m] for m in methods},
+            {m: rows[m] for m in methods}, diagnostics,
             {m: gaps[m][stats.POOLED].seed_means for m in methods} if "noop" in errors
             and "oracle" in errors else {}, variants)
         if across:
