@@ -98,7 +98,7 @@ def bench_episodes(data: Path, run: Path, episodes: int, oracle_actions: int) ->
     for workers in sorted({1, cores}):
         cfg = EvalConfig(**{**eval_cfg.__dict__, "workers": workers})
         t0 = time.perf_counter()
-        rollout(run, eset, plan, cfg, device="cpu", progress=False)
+        rollout(None, eset, plan, cfg, run=run, device="cpu", progress=False)
         dt = time.perf_counter() - t0
         n = len(eset.episodes)
         lines.append(f"| ours, MPC K=100, 20 actions | {workers} | {n} | {dt:.1f} | "

@@ -46,7 +46,8 @@ from ropelab.config import Config, PlanConfig, TrainConfig  # noqa: E402
 from ropelab.models.base import WorldModel  # noqa: E402
 from ropelab.models.encoders import LEAKY_SLOPE as LEAKY  # noqa: E402
 from ropelab.models.losses import info_nce_with_accuracy  # noqa: E402
-from ropelab.models.registry import build_method, parse_config  # noqa: E402
+from ropelab.config import parse_method_config  # noqa: E402
+from ropelab.models.registry import build_method  # noqa: E402
 from ropelab.train.distributed import LossModule  # noqa: E402
 from ropelab.train.loop import compile_loss, forward_backward  # noqa: E402
 from ropelab.utils.device import resolve_device  # noqa: E402
@@ -284,7 +285,7 @@ def study_start(data: Path, epochs: int, seeds: int, method: str,
     for key in variants or list(START_VARIANTS):
         name, model_over, warmup = START_VARIANTS[key]
         for seed in range(seeds):
-            cfg = Config(model=parse_config({"method": method, **model_over}), train=TrainConfig(
+            cfg = Config(model=parse_method_config({"method": method, **model_over}), train=TrainConfig(
                 epochs=epochs, seed=seed, warmup_steps=warmup, figure_every=0))
             with tempfile.TemporaryDirectory() as tmp:
                 run = train(cfg, data, Path(tmp) / "run")
@@ -303,7 +304,7 @@ def _transition_test_accuracy(run: Path, data: Path) -> tuple[float, float]:
     from ropelab.train.checkpoint import checkpoint_path, load_checkpoint
 
     ckpt = load_checkpoint(checkpoint_path(run, "best"))
-    cfg = parse_config(ckpt["model_config"])
+    cfg = parse_method_config(ckpt["model_config"])
     model = build_method(cfg.method, dataclasses.replace(cfg, encode_once=False))
     model.load_state_dict(ckpt["model"])
     model.eval()
@@ -345,7 +346,7 @@ def study_encode_once(data: Path, epochs: int, seeds: int, method: str, warmup: 
     for once in (False, True):
         for seed in range(seeds):
             # batch_size counts transitions; the trainer makes it SEQ_B windows (batch_rows).
-            cfg = Config(model=parse_config({"method": method, "encode_once": once}),
+            cfg = Config(model=parse_method_config({"method": method, "encode_once": once}),
                          train=TrainConfig(epochs=epochs, seed=seed, figure_every=0,
                                            batch_size=BATCH, warmup_steps=warmup))
             with tempfile.TemporaryDirectory() as tmp:

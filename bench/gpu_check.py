@@ -52,7 +52,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "src")]  # bench.common; ropelab without i
 
 from bench.common import machine  # noqa: E402
 from ropelab.config import Config, load_profile  # noqa: E402
-from ropelab.estimate import synthetic_batch  # noqa: E402
+from ropelab.study.estimate import synthetic_batch  # noqa: E402
 from ropelab.train import distributed, rundir  # noqa: E402
 from ropelab.train.checkpoint import checkpoint_path, load_checkpoint  # noqa: E402
 from ropelab.train.loop import _StopSignal, _to, _Trainer, train  # noqa: E402

@@ -70,8 +70,10 @@ def test_config_flags_take_their_help_from_the_config_fields(capsys):
     assert "--epochs EPOCHS train.epochs: passes over the training split (paper: 30)" in out
 
 
-def test_cli_controller_names_are_the_controllers():
-    from ropelab.cli import CONTROLLER_NAMES
+def test_cli_controller_choices_are_the_registry():
+    from ropelab.cli import build_parser
     from ropelab.plan.controllers import CONTROLLERS
 
-    assert tuple(CONTROLLER_NAMES) == CONTROLLERS
+    eval_parser = build_parser()._subparsers._group_actions[0].choices["eval"]
+    action = next(a for a in eval_parser._actions if a.dest == "controller")
+    assert list(action.choices) == CONTROLLERS.names()

@@ -2,10 +2,9 @@
 
 import pytest
 
-from ropelab.config import (Config, TrainConfig, apply_overrides, config_hash, field_docs,
+from ropelab.config import (Config, PlanetConfig, TrainConfig, apply_overrides, config_hash,
+                            default_method_config, field_docs,
                             from_dict, load_config, load_profile, save_config, to_dict)
-from ropelab.models.planet import PlanetConfig
-from ropelab.models.registry import default_config
 from ropelab.utils.errors import UserError
 
 
@@ -91,7 +90,7 @@ def test_models_section_gives_settings_per_method(tmp_path):
     assert cfg.model.method == "ours" and cfg.model.z_dim == 16
     assert cfg.method_config("ours") is cfg.model
     assert cfg.method_config("planet").free_nats == pytest.approx(1.0)
-    assert cfg.method_config("autoencoder") == default_config("autoencoder")
+    assert cfg.method_config("autoencoder") == default_method_config("autoencoder")
     # --method (model.method) switches to that method's own settings, not ours'
     assert apply_overrides(cfg, ["model.method=planet"]).model == cfg.method_config("planet")
     # a models.* override of the run's own method is the run's setting too
@@ -118,24 +117,27 @@ def test_field_docs_are_the_field_comments():
 
 
 def test_scaling_rows_are_variants_on_the_first_transitions():
-    from ropelab.config import scaling_label
+    from ropelab.study import StudyPlan, scaling_label
 
     cfg = load_profile("scaling")
-    rows = cfg.scaling_variants()
+    plan = StudyPlan(cfg)
+    rows = plan.scaling_overrides()
     full = cfg.data.trajectories * cfg.data.length
     assert full == 32000 and list(rows)[:3] == ["ours n=2000", "cfm n=2000",
                                                  "visual_forward n=2000"]
     assert rows["cfm n=8000"] == ("model.method=cfm", "train.trajectories=800")
     # the whole data set is the method's own row, not a second run of it
     assert "ours n=32000" not in rows and scaling_label("ours", 32000, full) == "ours"
-    assert set(rows) <= set(cfg.study_variants())
+    assert set(rows) <= {r.label for r in plan.rows if r.kind == "scaling"}
 
 
 @pytest.mark.parametrize("size", ["0", "15", "40000"])
 def test_a_bad_scaling_size_is_one_clear_error(size):
+    from ropelab.study import StudyPlan
+
     cfg = apply_overrides(load_profile("scaling"), [f"study.scaling=[{size}]"])
     with pytest.raises(UserError, match="study.scaling: .* positive multiple of data.length"):
-        cfg.scaling_variants()
+        StudyPlan(cfg)
 
 
 def test_a_key_neutral_field_at_its_default_keeps_the_old_key():
@@ -150,5 +152,5 @@ def test_a_key_neutral_field_at_its_default_keeps_the_old_key():
     before = hashlib.sha256(json.dumps([old], sort_keys=True).encode()).hexdigest()[:12]
     assert config_hash(train) == before
     assert config_hash(TrainConfig(trajectories=100)) != before
-    assert config_hash(default_config("ours")) != config_hash(
+    assert config_hash(default_method_config("ours")) != config_hash(
         apply_overrides(Config(), ["model.method=ours", "model.own_negative=true"]).model)

@@ -9,9 +9,9 @@ import json
 import pytest
 
 from ropelab.cli import main
-from ropelab.estimate import (FITTED, ROTATION_NEGATIVE_COST, STAGE_OVERHEAD_S, Calibration,
+from ropelab.study import StudyPlan, resolve_profile, seed_suffix
+from ropelab.study.estimate import (FITTED, ROTATION_NEGATIVE_COST, STAGE_OVERHEAD_S, Calibration,
                               describe, estimate)
-from ropelab.study import resolve_profile, seed_suffix
 
 
 def _calibration(**changes) -> Calibration:
@@ -23,7 +23,7 @@ def _calibration(**changes) -> Calibration:
 
 def test_one_estimate_per_stage_of_the_study():
     cfg = resolve_profile("quick")
-    stages = estimate(cfg, _calibration())
+    stages = estimate(StudyPlan(cfg), _calibration())
     methods, controllers = cfg.study.methods, cfg.study.controllers
     expected = {f"collect/{c}" for c in ("nodr", "dr")}
     expected |= {f"{kind}/{m}/{c}{seed_suffix(s, '/')}" for kind in ("train", "eval")
@@ -36,8 +36,8 @@ def test_one_estimate_per_stage_of_the_study():
 
 def test_training_time_scales_with_the_step_time():
     cfg = resolve_profile("demo")
-    slow = estimate(cfg, _calibration(train_step_s={"ours": 2.0}))
-    fast = estimate(cfg, _calibration())
+    slow = estimate(StudyPlan(cfg), _calibration(train_step_s={"ours": 2.0}))
+    fast = estimate(StudyPlan(cfg), _calibration())
     # train stages = steps x step time + a constant per stage: twice the step, twice the
     # variable part (the constant cancels in the difference); 1e-9 s is float rounding
     for key in ("train/ours/nodr",):
@@ -69,7 +69,7 @@ def test_doctor_prints_bf16_and_estimates(capsys):
 
 def test_scaling_rows_cost_in_proportion_to_their_data():
     cfg = resolve_profile("scaling")
-    stages = estimate(cfg, _calibration())
+    stages = estimate(StudyPlan(cfg), _calibration())
     assert "train/ours n=32000/nodr" not in stages  # that size is train/ours/nodr itself
     constant = STAGE_OVERHEAD_S * FITTED["train"]
     small, large = stages["train/ours n=2000/nodr"], stages["train/ours n=16000/nodr"]
@@ -82,7 +82,7 @@ def test_scaling_rows_cost_in_proportion_to_their_data():
 def test_rotated_negatives_cost_their_frames():
     cfg = resolve_profile("demo")
     cfg.study.variants = {"ours rot64": ("model.method=ours", "model.rotation_negatives=64")}
-    stages = estimate(cfg, _calibration())
+    stages = estimate(StudyPlan(cfg), _calibration())
     constant = STAGE_OVERHEAD_S * FITTED["train"]
     ratio = (stages["train/ours rot64/nodr"] - constant) / (stages["train/ours/nodr"] - constant)
     # 64 rotated frames beside the 2 x 128 of a batch, each ROTATION_NEGATIVE_COST of one
@@ -100,7 +100,7 @@ def test_a_variant_that_repeats_a_training_is_not_estimated_again():
         "ours rot64 projected": ("model.method=ours", "model.rotation_negatives=64",
                                  "plan.project_predictions=true"),
         "ours cem h3": ("model.method=ours", "plan.horizon=3", "plan.optimizer=cem")}
-    stages = estimate(cfg, _calibration())
+    stages = estimate(StudyPlan(cfg), _calibration())
     assert "train/ours rot64/nodr" in stages and "eval/ours rot64 projected/nodr" in stages
     assert "train/ours rot64 projected/nodr" not in stages
     assert "train/ours cem h3/nodr" not in stages and "eval/ours cem h3/nodr" in stages

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from ropelab.study import reproduce
+from ropelab.stages import run_reproduce as reproduce
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 

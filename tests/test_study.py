@@ -6,8 +6,11 @@ import sys
 
 import pytest
 
-from ropelab.study import reproduce
-from ropelab.study_report import TABLES, Row, markdown_to_html, paper_numbers, table_rows
+from ropelab.stages import run_reproduce as reproduce
+from ropelab.report import markdown_to_html
+from ropelab.report.loaders import Evaluations as Row
+from ropelab.report.paper import TABLES, methods_in_paper
+from ropelab.report.sections import table_rows
 
 # The smallest real study: one method, one controller, no DR.
 TINY = ["study.methods=[cfm]", "study.controllers=[noop]", "study.dr=false",
@@ -67,11 +70,11 @@ def test_table_rows_come_from_the_methods_run():
     controllers (Tables 1-2): a method that ran is never left out."""
     kinds = {"oracle": "controller", "mine": "model", "ours": "model", "noop": "controller",
              "cfm": "model", "planet": "model", "other": "model"}
-    in_paper = {m for _, f, _, _ in TABLES.values() for m in paper_numbers(f)}
-    table1 = list(paper_numbers(TABLES["table1"][1]))
+    in_paper = methods_in_paper()
+    table1 = list(TABLES["table1"].rows)
     assert table_rows(kinds, table1, in_paper, ["other", "mine"], True) == [
         "planet", "cfm", "ours", "other", "mine", "noop", "oracle"]
-    table3 = list(paper_numbers(TABLES["table3"][1]))
+    table3 = list(TABLES["table3"].rows)
     assert table_rows(kinds, table3, in_paper, ["mine"], False) == ["cfm", "ours", "mine",
                                                                     "other"]
 
@@ -144,12 +147,12 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     ('{"x": [model.method=nope]}', "unknown method"),
 ])
 def test_bad_variants_are_one_clear_error(tmp_path, variants, message):
-    from ropelab.study import Study, resolve_profile
+    from ropelab.study import StudyPlan, resolve_profile
     from ropelab.utils.errors import UserError
 
     cfg = resolve_profile("smoke", ["study.methods=[cfm]", f"study.variants={variants}"])
     with pytest.raises(UserError, match=message):
-        Study(cfg, tmp_path).variants()
+        StudyPlan(cfg)
 
 
 # A scaling study on the smoke data set (6 trajectories x 3 actions = 18 transitions).
@@ -192,7 +195,8 @@ def test_diagnostics_vs_planning_ranks_runs_and_skips_plan_only_rows(tmp_path):
     """A diagnostic that orders the runs exactly as G gets ρ = +1 and a small permutation p
     (exact p for 6 runs: 2/720 = 0.003); a plan-only variant reuses a run and is not a point;
     with fewer than 5 runs there is no table."""
-    from ropelab.study_report import _diagnostics_of, diagnostics_vs_planning
+    from ropelab.report.loaders import diagnostics_of as _diagnostics_of
+    from ropelab.report.sections import diagnostics_vs_planning
 
     values = [0.1, 0.3, 0.2, 0.6, 0.5, 0.4]
     rows = _diagnosed_runs(tmp_path, values)

@@ -62,11 +62,11 @@ def test_mask_iou_and_xor():
 def test_rope_axis_of_the_straight_goals(goal):
     """The named goals are straight ropes at their angle: the axis must say so."""
     from ropelab.sim import goal as named_goal
-    from ropelab.task import GOAL_ANGLES_DEG, rope_axis
+    from ropelab.task import rope_axis, straight_goal_angles
 
     angle, elongation = rope_axis(named_goal(goal).links)
     # an axis angle is defined mod 180; 0.5 degrees covers the settled rope's small sag
-    assert min(abs(angle - GOAL_ANGLES_DEG[goal]), 180 - abs(angle - GOAL_ANGLES_DEG[goal])) < 0.5
+    assert min(abs(angle - straight_goal_angles()[goal]), 180 - abs(angle - straight_goal_angles()[goal])) < 0.5
     assert elongation > 10  # straight: one singular value dominates
 
 

@@ -15,9 +15,6 @@ from typing import Any, get_type_hints
 from ropelab.utils.errors import UserError
 
 VERBS = "collect, verify, show, doctor, train, eval, diagnose, plan, reproduce, report"
-# plan.controllers.CONTROLLERS, spelled out so that `--help` needs no torch import (a test
-# checks that the two agree)
-CONTROLLER_NAMES = ["random", "noop", "oracle", "oracle_cem"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -94,7 +91,7 @@ CONFIG_FLAGS: dict[str, list[tuple[str, str, dict[str, Any]]]] = {
         ("--actions", "plan.actions", {"type": _positive()}),
         ("--candidates", "plan.candidates", {"type": _positive()}),
         ("--horizon", "plan.horizon", {"type": _positive()}),
-        ("--optimizer", "plan.optimizer", {"choices": ["random", "cem"]}),
+        ("--optimizer", "plan.optimizer", {}),
     ],
 }
 
@@ -115,7 +112,8 @@ def _config_flags(p: argparse.ArgumentParser, verb: str, resume: str | None = No
         p.add_argument(flag, dest=_dest(flag), help=f"{key}: {doc}", **kwargs)
     if resume:
         p.add_argument("--resume", action="store_true", help=resume)
-    p.add_argument("--config", metavar="FILE", help="YAML/JSON config or profile name (configs/)")
+    p.add_argument("--config", metavar="FILE",
+                   help="YAML/JSON config file, or a built-in profile's name (see reproduce)")
     p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
                    dest="overrides",
                    help="override any config field, e.g. --set sim.settle_steps=10; a method's "
@@ -175,11 +173,13 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run a trained model (MPC) or a reference controller (random, "
                        "noop, oracle) on the saved, paired episode list of a data set's test "
                        "split; writes results JSON/CSV, a Markdown table and figures.")
-    who = p.add_mutually_exclusive_group(required=True)
-    who.add_argument("--run", type=Path, help="run directory of a trained method")
-    who.add_argument("--controller", choices=CONTROLLER_NAMES,
-                     help="a reference controller instead of a model (oracle_cem: the oracle "
-                     "with multi-step CEM, eval.oracle_cem_horizon)")
+    from ropelab.plan.controllers import CONTROLLERS
+
+    p.add_argument("--run", type=Path, help="run directory of a trained method")
+    p.add_argument("--controller", choices=CONTROLLERS.names(),
+                   help="a reference controller instead of a model (oracle_cem: the oracle "
+                   "with multi-step CEM, eval.oracle_cem_horizon); with --run, a controller "
+                   "that scores with the run's model")
     p.add_argument("--data", required=True, type=Path, help="data set (its test split)")
     p.add_argument("--out", required=True, type=Path, help="results directory")
     p.add_argument("--episodes-file", type=Path, help="reuse this episodes.json (paired runs)")
@@ -196,16 +196,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", required=True, type=Path,
                    help="data set (train frames fit the probe; test frames are measured)")
     p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--probe-frames", type=_positive(), default=2000,
-                   help="train frames the probe is fitted on (at most)")
-    p.add_argument("--test-frames", type=_positive(), default=1000,
-                   help="test frames measured: whole test trajectories, rounded down, at least one "
-                   "(their transitions test the one-step prediction)")
-    p.add_argument("--pairs", type=_positive(), default=1000,
-                   help="pairs per Spearman correlation (near pairs: at most this many)")
-    p.add_argument("--seed", type=int, default=0, help="picks the frames and pairs")
-    p.add_argument("--device", choices=["auto", "cpu", "cuda"], default="auto",
-                   help="where the model runs (auto: CUDA when present)")
+    from ropelab.config import field_docs
+    from ropelab.eval.measures import DiagnoseOptions
+
+    default, docs = DiagnoseOptions(), field_docs(DiagnoseOptions)  # the defaults live there
+    for flag, kind in (("probe_frames", _positive()), ("test_frames", _positive()),
+                       ("pairs", _positive()), ("seed", int)):
+        p.add_argument(f"--{flag.replace('_', '-')}", type=kind, default=getattr(default, flag),
+                       help=f"{docs[flag]} (default {getattr(default, flag)})")
+    p.add_argument("--device", choices=["auto", "cpu", "cuda"], default=default.device,
+                   help=docs["device"])
     _sim_mismatch_flag(p)
 
     p = sub.add_parser("plan", help="plan one episode toward a goal and draw it",
@@ -213,7 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "writes a PNG strip and a GIF with the action drawn on each frame, and the "
                        "per-step geom error when the goal state is known.")
     p.add_argument("--run", required=True, type=Path, help="run directory")
-    p.add_argument("--goal", required=True, help="0, 45, 90, 135 or a 64x64 RGB PNG")
+    p.add_argument("--goal", required=True,
+                   help="a shaped goal (0, 45, 90, 135, or a registered shape) or a 64x64 RGB "
+                   "PNG")
     p.add_argument("--start", default="0",
                    help="SEED (random initial shape) or DATASET:INDEX (a test trajectory's start)")
     p.add_argument("--out", required=True, type=Path, help="output directory")
@@ -225,9 +227,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "them and the controllers on identical episodes, and write report.md and "
                        "report.html with Tables 1-3 and Figure 5. Resumable: finished stages "
                        "(keyed by a hash of their config) are skipped.")
+    from ropelab.config import profile_names
+
     p.add_argument("--profile", default="quick",
-                   help="smoke | demo | quick | beyond | scaling | paper, or a YAML file "
-                        "(default quick)")
+                   help=f"{' | '.join(profile_names())}, or a YAML file (default quick)")
     p.add_argument("--out", required=True, type=Path, help="study directory")
     p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
                    dest="overrides", help="override a profile field, e.g. --set "
@@ -293,9 +296,14 @@ def _eval(args: argparse.Namespace) -> None:
 def _diagnose(args: argparse.Namespace) -> None:
     from ropelab import stages
 
-    print(stages.run_diagnose(args.run, args.data, args.out, probe_frames=args.probe_frames,
-                              test_frames=args.test_frames, pairs=args.pairs, seed=args.seed,
-                              device=args.device, allow_sim_mismatch=args.allow_sim_mismatch))
+    import dataclasses
+
+    from ropelab.eval.measures import DiagnoseOptions
+
+    options = DiagnoseOptions(**{f.name: getattr(args, f.name)
+                                 for f in dataclasses.fields(DiagnoseOptions)})
+    print(stages.run_diagnose(args.run, args.data, args.out, options,
+                              allow_sim_mismatch=args.allow_sim_mismatch))
 
 
 def _plan(args: argparse.Namespace) -> None:

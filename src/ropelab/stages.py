@@ -1,7 +1,8 @@
 """The pipeline's stages: each `run_<stage>` takes a config and paths and returns its artifact.
 
-A stage reads only the previous stage's directory (DESIGN.md: nothing flows backwards).
-`run_reproduce` chains them for a whole study; see `ropelab.study`.
+A stage reads only the previous stage's directory: nothing flows backwards
+(docs/architecture.md). `run_reproduce` chains them for a whole study (`ropelab.study`), then
+writes its report (`ropelab.report`).
 """
 
 from __future__ import annotations
@@ -60,13 +61,13 @@ def run_doctor() -> dict:
              f"-> training and planning run in {report['autocast']} "
              f"({report['torch_threads']} torch threads, {report['cpu_count']} cores)"]
     if report.get("render_ok"):
-        from ropelab import estimate as est
-        from ropelab.study import resolve_profile
+        from ropelab.study import StudyPlan, resolve_profile
+        from ropelab.study import estimate as est
 
         cal = est.calibrate()
         report["calibration"] = est.as_dict(cal)
         for profile in ("demo", "quick"):
-            stages = est.estimate(resolve_profile(profile), cal)
+            stages = est.estimate(StudyPlan(resolve_profile(profile)), cal)
             report[f"estimate_{profile}_s"] = round(sum(stages.values()))
             lines.append(f"estimate: `ropelab reproduce --profile {profile}` takes "
                          f"{est.describe(stages)} here (CPU, +-25%)")
@@ -94,14 +95,12 @@ def run_eval(cfg: Config, data: Path, out: Path, run: Path | None = None,
                     episodes_file=episodes_file, allow_sim_mismatch=allow_sim_mismatch)
 
 
-def run_diagnose(run: Path, data: Path, out: Path, probe_frames: int = 2000,
-                 test_frames: int = 1000, pairs: int = 1000, seed: int = 0,
-                 device: str = "auto", allow_sim_mismatch: bool = False) -> Path:
-    """Representation diagnostics of a trained run on `data` (no planner); returns `out`."""
-    from ropelab.eval.diagnostics import DiagnoseOptions, diagnose
+def run_diagnose(run: Path, data: Path, out: Path, options=None,
+                 allow_sim_mismatch: bool = False) -> Path:
+    """Representation diagnostics of a trained run on `data` (no planner); returns `out`.
+    `options`: an eval.diagnostics.DiagnoseOptions (its defaults when None)."""
+    from ropelab.eval.diagnostics import diagnose
 
-    options = DiagnoseOptions(probe_frames=probe_frames, test_frames=test_frames, pairs=pairs,
-                              seed=seed, device=device)
     return diagnose(Path(run), Path(data), Path(out), options,
                     allow_sim_mismatch=allow_sim_mismatch)
 
@@ -117,17 +116,17 @@ def run_plan(cfg: Config, run: Path, goal: str, start: str, out: Path,
 
 def run_reproduce(profile: str, out: Path, overrides: list[str] | None = None,
                   allow_sim_mismatch: bool = False) -> Path:
-    """Run or resume the whole study of `profile` in `out`; returns report.md."""
-    from ropelab.study import reproduce
+    """Run or resume the whole study of `profile` in `out`, then its report; returns
+    report.md."""
+    from ropelab.report import write_report
+    from ropelab.study import run_study
 
-    return reproduce(profile, Path(out), overrides, allow_sim_mismatch=allow_sim_mismatch)
+    return write_report(run_study(profile, Path(out), overrides,
+                                  allow_sim_mismatch=allow_sim_mismatch))
 
 
 def run_report(study: Path) -> Path:
     """Regenerate a study's report from its saved evaluation files alone."""
-    from ropelab.study_report import write_report
+    from ropelab.report import write_report
 
-    if not (Path(study) / "stages.json").is_file():
-        raise UserError(f"{study} is not a study directory (no stages.json): run "
-                        "`ropelab reproduce --out` first")
     return write_report(Path(study))

@@ -4,7 +4,7 @@ These facts sit below `sim`, `plan` and `eval` and need only numpy, so the simul
 planner and the evaluation read one definition (and the models and configs can import it
 without loading MuJoCo).
 
-- Geom error (PAPER.md; CFM's rope evaluation) is the sum over links of the distance between a
+- Geom error (docs/paper.md, "Evaluation"; CFM's rope evaluation) is the sum over links of the distance between a
   rope's link and the goal's link with the same index, taking the smaller of the two orderings,
   because a straight goal rope read from either end is the same shape (CFM compares both).
 - IoU and XOR compare the rope masks of two images (`rope_mask`: CFM's rule, all three
@@ -14,17 +14,70 @@ without loading MuJoCo).
 
 from __future__ import annotations
 
+import hashlib
+from collections.abc import Callable, Iterable
+
 import numpy as np
+
+from ropelab.utils.registry import Registry
 
 ACTION_DIM = 4  # (u, v, dx, dy): pick point and displacement, conventions in `ropelab.sim`
 
-# The straight-rope goals, by name: the angle from image right, counter-clockwise in the image.
-GOAL_ANGLES_DEG = {"0": 0.0, "45": 45.0, "90": 90.0, "135": 135.0}
-NAMED_GOALS = tuple(GOAL_ANGLES_DEG)
+# ---- goal shapes ---------------------------------------------------------------------------
+# A goal shape is registered with its builder, (n_links, link_spacing_m) -> (n_links, 2) link
+# positions in metres, or None for "random" (a held-out state, drawn by eval.episodes). The
+# straight goals also carry `angle_deg` (from image right, counter-clockwise in the image),
+# which the simulator lays out exactly and the angle diagnostics read. `seed_key` keys a
+# goal's episodes in child_seed: the built-ins keep the keys they always had, any other goal
+# gets a key hashed from its name, so adding a goal moves no existing episode.
+GOALS: Registry[Callable[[int, float], np.ndarray] | None] = Registry("goal", "ropelab.goals")
 RANDOM_GOAL = "random"  # the final state of another held-out trajectory (eval.episodes)
-ALL_GOALS = (*NAMED_GOALS, RANDOM_GOAL)  # position = the goal's key in child_seed (episodes)
 PAPER_GOALS = ("90", "0", "135", "45", RANDOM_GOAL)  # the paper's column order (Tables 1-3)
 FIGURE5_GOAL = "90"  # the paper's Figure 5: every method toward the vertical goal
+
+
+def straight_links(angle_deg: float, n_links: int, spacing_m: float) -> np.ndarray:
+    """(n_links, 2) centres of a straight rope through the origin at `angle_deg`."""
+    t = (np.arange(n_links) - (n_links - 1) / 2) * spacing_m
+    theta = np.radians(angle_deg)
+    return np.stack([t * np.cos(theta), t * np.sin(theta)], axis=1)
+
+
+for _key, _angle in enumerate((0.0, 45.0, 90.0, 135.0)):
+    GOALS.add(f"{_angle:g}", angle_deg=_angle, seed_key=_key)(
+        lambda n, s, a=_angle: straight_links(a, n, s))
+GOALS.add(RANDOM_GOAL, seed_key=4)(None)
+
+
+def goal_seed_key(name: str) -> int:
+    """The child_seed key of goal `name`'s episodes (see GOALS above)."""
+    key = GOALS.get(name).meta.get("seed_key")
+    if key is None:  # 2**32 and above: never one of the built-ins' small keys
+        key = 2**32 + int.from_bytes(hashlib.sha256(name.encode()).digest()[:4], "big")
+    return key
+
+
+def shaped_goals() -> list[str]:
+    """The goals with a builder (every goal but the held-out "random" one), in order."""
+    return [g for g in GOALS.names() if GOALS.get(g).obj is not None]
+
+
+def straight_goal_angles() -> dict[str, float]:
+    """name -> angle of the straight-rope goals."""
+    return {g: GOALS.get(g).angle_deg for g in GOALS.names()
+            if GOALS.get(g).meta.get("angle_deg") is not None}
+
+
+def goal_label(goal: str) -> str:
+    """Column header for a goal name: "90" -> "90°", "random" or a shape's name stays."""
+    return f"{goal}°" if goal.isdigit() else goal
+
+
+def goal_order(goals: Iterable[str]) -> list[str]:
+    """`goals` in the paper's column order first, then the others as given."""
+    goals = list(dict.fromkeys(goals))
+    return [g for g in PAPER_GOALS if g in goals] + [g for g in goals if g not in PAPER_GOALS]
+
 
 ROPE_RGB_THRESHOLD = 150  # rope pixels: every channel above this (CFM)
 
@@ -34,16 +87,25 @@ def rope_mask(image: np.ndarray, threshold: int = ROPE_RGB_THRESHOLD) -> np.ndar
     return np.all(np.asarray(image)[..., :3] > threshold, axis=-1)
 
 
+def geom_errors(links: np.ndarray, goal_links: np.ndarray) -> np.ndarray:
+    """`geom_error` of many pairs at once: (N, L, 2) and (N, L, 2) (or (L, 2), shared) ->
+    (N,) metres."""
+    a = np.asarray(links, dtype=np.float64)
+    b = np.broadcast_to(np.asarray(goal_links, dtype=np.float64), a.shape)
+    if a.ndim != 3 or a.shape[-1] != 2:
+        raise ValueError(f"geom_errors needs (N, n, 2) links, got {a.shape}")
+    forward = np.linalg.norm(a - b, axis=-1).sum(-1)
+    backward = np.linalg.norm(a - b[:, ::-1], axis=-1).sum(-1)
+    return np.minimum(forward, backward)
+
+
 def geom_error(links: np.ndarray, goal_links: np.ndarray) -> float:
     """Sum of per-link distances (m) to the goal, min over the goal's two orderings."""
-    links = np.asarray(links, dtype=np.float64)
-    goal_links = np.asarray(goal_links, dtype=np.float64)
+    links, goal_links = np.asarray(links), np.asarray(goal_links)
     if links.shape != goal_links.shape or links.ndim != 2 or links.shape[1] != 2:
         raise ValueError(f"geom_error needs two (n, 2) arrays, got {links.shape} and "
                          f"{goal_links.shape}")
-    forward = np.linalg.norm(links - goal_links, axis=1).sum()
-    backward = np.linalg.norm(links - goal_links[::-1], axis=1).sum()
-    return float(min(forward, backward))
+    return float(geom_errors(links[None], goal_links[None])[0])
 
 
 def rope_axis(links: np.ndarray) -> tuple[float, float]:

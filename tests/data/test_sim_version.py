@@ -94,9 +94,9 @@ def test_collect_resume_refuses_another_release(foreign_data, tiny_flags, capsys
 
 
 def test_study_collect_key_includes_the_release(tmp_path, monkeypatch):
-    from ropelab import study
+    from ropelab.study import plan, resolve_profile
 
-    cfg = study.resolve_profile("smoke")
-    key = study.Study(cfg, tmp_path).collect_path("nodr")
-    monkeypatch.setattr(study, "installed_mujoco", lambda: OTHER)
-    assert study.Study(cfg, tmp_path).collect_path("nodr") != key
+    cfg = resolve_profile("smoke")
+    key = plan.StudyPlan(cfg).data_path("nodr")
+    monkeypatch.setattr(plan, "installed_mujoco", lambda: OTHER)
+    assert plan.StudyPlan(cfg).data_path("nodr") != key

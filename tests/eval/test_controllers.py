@@ -90,7 +90,7 @@ def test_rollouts_are_reproducible(runs, small_episodes):
 
 
 def test_search_with_cem_never_loses_its_best_and_improves_a_smooth_cost():
-    from ropelab.plan.samplers import search_sequence
+    from ropelab.plan.optimizers import OPTIMIZERS, Search
 
     image = np.zeros((64, 64, 3), np.uint8)
     image[30:34, 10:54] = 255  # a horizontal "rope" for the pick sampler
@@ -98,9 +98,10 @@ def test_search_with_cem_never_loses_its_best_and_improves_a_smooth_cost():
     def cost(seqs):  # want every displacement at (0.5, -0.5)
         return ((seqs[:, :, 2:] - np.array([0.5, -0.5])) ** 2).sum(axis=(1, 2))
 
-    shot, shot_cost = search_sequence(image, np.random.default_rng(0), 30, 3, cost)
-    cem, cem_cost = search_sequence(image, np.random.default_rng(0), 30, 3, cost,
-                                    cem_iterations=4, cem_elites=5)
+    shot, shot_cost = OPTIMIZERS.get("random").obj(image, np.random.default_rng(0),
+                                                   Search(30, 3), cost)
+    cem, cem_cost = OPTIMIZERS.get("cem").obj(image, np.random.default_rng(0),
+                                              Search(30, 3, iterations=4, elites=5), cost)
     assert shot.shape == cem.shape == (3, 4)
     # the same first draw, and elites are kept: CEM's best is at most shooting's (+ rounding)
     assert cem_cost <= shot_cost + 1e-12 and cem_cost < 0.5 * shot_cost

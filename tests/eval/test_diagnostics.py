@@ -11,9 +11,10 @@ import pytest
 from conftest import make_untrained_run
 from ropelab.cli import main
 from ropelab.eval.diagnostics import (DiagnoseOptions, diagnose, fit_probe, fit_ridge,
-                                      geom_errors, random_pairs, rank_average, r2_pooled,
+                                      random_pairs, r2_pooled,
                                       spearman)
-from ropelab.task import geom_error
+from ropelab.eval.stats import rank_average
+from ropelab.task import geom_error, geom_errors
 from ropelab.utils.errors import UserError
 
 FILES = ("diagnostics.json", "diagnostics.md", "scatter.png", "angle_sweep.png")

@@ -13,7 +13,8 @@ import torch
 
 from ropelab.config import MethodConfig
 from ropelab.models import WorldModel, build_method, method_names
-from ropelab.models.registry import default_config, method_class
+from ropelab.config import default_method_config
+from ropelab.models.registry import method_class
 from ropelab.utils.errors import UserError
 
 B = 3
@@ -38,7 +39,7 @@ def test_registry_has_the_papers_methods():
 @pytest.mark.parametrize("name", method_names())
 def test_each_method_carries_its_config(name):
     cls = method_class(name)
-    cfg = default_config(name)
+    cfg = default_method_config(name)
     assert isinstance(cfg, cls.config_class) and issubclass(cls.config_class, MethodConfig)
     assert cfg.method == name and build_method(name).cfg == cfg
     with pytest.raises(UserError, match="no_such_field"):  # names the valid fields too
@@ -91,16 +92,18 @@ def test_plugin_entry_points_are_listed_and_loaded_lazily(monkeypatch):
     """An entry point is only a name until used; a broken one is a UserError naming it."""
     from importlib.metadata import EntryPoint
 
+    from ropelab.config import base
     from ropelab.models import registry
 
     points = {"good": EntryPoint("good", "ropelab.models.contrastive:CFMModel", "ropelab.methods"),
               "broken": EntryPoint("broken", "no_such_module:Model", "ropelab.methods"),
               "not_a_model": EntryPoint("not_a_model", "ropelab.config:Config",
                                         "ropelab.methods")}
-    monkeypatch.setattr(registry, "_plugins", lambda: points)
+    monkeypatch.setattr(base, "plugin_entry_points", lambda: points)
+    monkeypatch.setattr(base, "_METHOD_CONFIGS", dict(base._METHOD_CONFIGS))
     monkeypatch.setattr(registry, "_LOADED", dict(registry._LOADED))
     names = method_names()
-    assert names[:5] == registry.builtin_method_names()
+    assert names[:5] == base.builtin_method_names() == list(registry.BUILTIN_METHODS)
     assert {"good", "broken", "not_a_model"} <= set(names)
     assert build_method("good").cfg.method == "good"
     with pytest.raises(UserError, match="no_such_module:Model.*failed to load"):

@@ -17,7 +17,9 @@ import pytest
 import torch
 
 from ropelab.config import load_config
-from ropelab.models.registry import FLAT_MODEL_FIELDS, default_config, method_class
+from ropelab.config import default_method_config
+from ropelab.config.base import FLAT_MODEL_FIELDS
+from ropelab.models.registry import method_class
 from ropelab.train.checkpoint import checkpoint_path, load_model
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "old_run"
@@ -48,8 +50,8 @@ def test_the_fixture_is_the_flat_format():
 def test_old_checkpoints_load_with_their_own_config(method, tmp_path):
     model = load_model(_old_run(tmp_path, method))  # load_state_dict is strict
     assert isinstance(model, method_class(method))
-    assert isinstance(model.cfg, type(default_config(method)))
-    old, defaults = OLD[method]["model_config"], vars(default_config(method))
+    assert isinstance(model.cfg, type(default_method_config(method)))
+    old, defaults = OLD[method]["model_config"], vars(default_method_config(method))
     for name, value in vars(model.cfg).items():  # what the method reads is what was saved,
         expected = old.get(name, defaults[name])  # or, for new fields, the old constants
         if isinstance(value, float):  # copied through JSON: only formatting could touch it

@@ -16,14 +16,15 @@ from torch import Tensor
 
 from ropelab.config import Config, TrainConfig
 from ropelab.models.contrastive import CFMModel, ContrastiveConfig
-from ropelab.models.registry import default_config, register
+from ropelab.config import default_method_config
+from ropelab.models.registry import register
 
 
 def quick_config(method: str = "cfm", **train: object) -> Config:
     """cfm-sized runs that take a second or two per epoch on one CPU thread."""
     fields = {"epochs": 2, "batch_size": 20, "warmup_steps": 2, "max_steps_per_epoch": 2,
               "precision": "auto", "figure_every": 1, **train}
-    return Config(model=default_config(method), train=TrainConfig(**fields))
+    return Config(model=default_method_config(method), train=TrainConfig(**fields))
 
 
 def state_equal(a: dict[str, Tensor], b: dict[str, Tensor]) -> bool:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ropelab.config import SimConfig
 from ropelab.data.storage import open_dataset
-from ropelab.task import NAMED_GOALS
+from ropelab.task import goal_label, shaped_goals
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write
 
@@ -73,12 +73,12 @@ def show(root: Path, out_png: Path, n: int = 32, seed: int = 0) -> Path:
                             arrowprops={"arrowstyle": "->", "color": "red", "lw": 0.8})
                 ax.set_xlim(-0.5, size - 0.5)
                 ax.set_ylim(size - 0.5, -0.5)
-    span = cols // len(NAMED_GOALS)
-    for g, name in enumerate(NAMED_GOALS):
+    span = cols // len(shaped_goals())
+    for g, name in enumerate(shaped_goals()):
         ax = fig.add_subplot(grid[rows, g * span:(g + 1) * span])
         ax.imshow(goal(name, sim).image, interpolation="nearest")
         ax.set_axis_off()
-        ax.set_title(f"goal {name}\N{DEGREE SIGN}", fontsize=8)
+        ax.set_title(f"goal {goal_label(name)}", fontsize=8)
     dr = "with DR" if dataset.manifest["config"]["data"]["dr"] else "no DR"
     counts = dataset.manifest["counts"]["train"]
     fig.suptitle(f"{Path(root).name}: {counts['trajectories']} train trajectories, "

@@ -63,13 +63,24 @@ def shard_name(index: int) -> str:
     return f"shard_{index:05d}"
 
 
+NOT_IDENTITY = ("workers", "out")  # DataConfig fields that change no byte of a data set
+
+
+def key_view(data: DataConfig) -> DataConfig:
+    """`data` with the fields that change no byte (NOT_IDENTITY) at their defaults: what the
+    study hashes into a data set's directory name, so that e.g. another worker count reuses
+    the data set (and every directory keyed before this rule keeps its name)."""
+    return dataclasses.replace(data, **{f.name: f.default for f in dataclasses.fields(data)
+                                        if f.name in NOT_IDENTITY})
+
+
 def identity(config: dict[str, Any]) -> dict[str, Any]:
     """The part of a collection config that decides the bytes (used for resume and verify).
 
     Worker count and output path do not change a single byte (shards are seed-pure), and the
     randomization ranges matter only when DR is on.
     """
-    data = {k: v for k, v in config["data"].items() if k not in ("workers", "out")}
+    data = {k: v for k, v in config["data"].items() if k not in NOT_IDENTITY}
     return {"sim": config["sim"], "data": data,
             "randomization": config["randomization"] if data["dr"] else None}
 

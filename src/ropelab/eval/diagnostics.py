@@ -52,7 +52,10 @@ from tqdm import tqdm
 from ropelab.config import SimConfig
 from ropelab.data import storage
 from ropelab.data.storage import SplitArrays
+from ropelab.eval.measures import MIN_PROBE_FRAMES, DiagnoseOptions
+from ropelab.eval.stats import spearman
 from ropelab.models.base import WorldModel
+from ropelab.task import geom_errors
 from ropelab.utils.errors import UserError
 from ropelab.utils.log import get_logger
 from ropelab.utils.seeding import make_rng
@@ -66,68 +69,9 @@ NEAR_POOL = 20  # candidate pairs drawn per wanted near pair
 SWEEP_STEP_DEG = 15  # the angle sweep's straight ropes: 0, 15, ..., 165 degrees
 RIDGE_ALPHAS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)  # per-sample ridge penalties tried
 VALIDATION_FRACTION = 0.2  # of the probe's train frames, held out to choose alpha
-MIN_PROBE_FRAMES = 5  # the probe's alpha is chosen on a held-out fifth: at least one frame
 BATCH = 256  # frames per encode / predict / distance call
 # make_rng(seed, key) streams, one per random choice, so changing one cap moves no other draw
 TRAIN_FRAMES, TEST_FRAMES, PAIRS, NEAR_PAIRS, ONE_STEP_PAIRS, ALPHA_SPLIT = range(6)
-
-
-@dataclass
-class DiagnoseOptions:
-    """How many frames and pairs the diagnostics use (caps; a small split gives fewer)."""
-
-    probe_frames: int = 2000  # train frames the probe is fitted on
-    test_frames: int = 1000  # test frames measured: whole trajectories, rounded down (>= 1)
-    pairs: int = 1000  # random pairs for each Spearman correlation, and near pairs wanted
-    seed: int = 0  # picks the frames and pairs
-    device: str = "auto"  # auto | cpu | cuda
-
-    def check(self) -> None:
-        """UserError for a cap below what a correlation or the probe needs."""
-        for name, least in (("probe_frames", MIN_PROBE_FRAMES), ("test_frames", 2),
-                            ("pairs", 2)):
-            if getattr(self, name) < least:
-                raise UserError(f"--{name.replace('_', '-')} must be at least {least}, got "
-                                f"{getattr(self, name)}")
-
-
-# ---- statistics (numpy) ---------------------------------------------------------------------
-def rank_average(x: np.ndarray) -> np.ndarray:
-    """Ranks 1..n of a 1-D array, ties given the mean of the ranks they span."""
-    x = np.asarray(x, dtype=np.float64).ravel()
-    order = np.argsort(x, kind="stable")
-    sorted_x = x[order]
-    starts = np.flatnonzero(np.r_[True, sorted_x[1:] != sorted_x[:-1]])  # first of each tie
-    ends = np.r_[starts[1:], x.size]  # one past the last
-    group = np.repeat(np.arange(starts.size), ends - starts)
-    ranks = np.empty(x.size)
-    ranks[order] = (starts + ends + 1)[group] / 2.0  # mean of ranks starts+1 .. ends
-    return ranks
-
-
-def pearson(x: np.ndarray, y: np.ndarray) -> float:
-    """Pearson correlation; NaN when either side is constant or has fewer than 2 values."""
-    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
-    if x.size < 2:
-        return math.nan
-    dx, dy = x - x.mean(), y - y.mean()
-    denom = math.sqrt(float(dx @ dx) * float(dy @ dy))
-    return float(dx @ dy) / denom if denom > 0 else math.nan
-
-
-def spearman(x: np.ndarray, y: np.ndarray) -> float:
-    """Spearman rank correlation: Pearson of the average-tie ranks (scipy's definition)."""
-    if np.size(x) != np.size(y):
-        raise ValueError(f"spearman needs equal lengths, got {np.size(x)} and {np.size(y)}")
-    return pearson(rank_average(x), rank_average(y))
-
-
-def geom_errors(links: np.ndarray, goal_links: np.ndarray) -> np.ndarray:
-    """`task.geom_error` of many pairs at once: (N, L, 2) and (N, L, 2) -> (N,) metres."""
-    a, b = np.asarray(links, np.float64), np.asarray(goal_links, np.float64)
-    forward = np.linalg.norm(a - b, axis=-1).sum(-1)
-    backward = np.linalg.norm(a - b[:, ::-1], axis=-1).sum(-1)
-    return np.minimum(forward, backward)
 
 
 def r2_pooled(y_true: np.ndarray, y_pred: np.ndarray) -> float:
@@ -379,14 +323,14 @@ def angle_sweep(model: WorldModel, sim: SimConfig, z_test: Tensor, links_test: n
     ranking toward that goal), and the rank of the perpendicular rope among the test frames
     (latent and truth); "mean" averages the goals."""
     from ropelab.sim.goals import straight_ropes
-    from ropelab.task import GOAL_ANGLES_DEG
+    from ropelab.task import straight_goal_angles
 
     angles = list(range(0, 180, SWEEP_STEP_DEG))
     ropes = straight_ropes([float(a) for a in angles], sim)
     z_rope = encode_frames(model, np.stack([image for _, image, _ in ropes]), device)
     links_rope = np.stack([links for links, _, _ in ropes])
     goals = {}
-    for name, theta in GOAL_ANGLES_DEG.items():
+    for name, theta in straight_goal_angles().items():
         k = angles.index(int(theta))  # the named goal is the sweep's rope at its angle
         perp = angles.index(int(theta + 90) % 180)
         latent = pair_distances(model, z_rope[k:k + 1].expand_as(z_rope), z_rope)

@@ -2,10 +2,12 @@
 
 An episode is (start state, goal, seed, DR parameters). Starts are the first frames of the
 data set's held-out TEST trajectories; a named goal ("0", "45", "90", "135") is the straight
-rope of `sim.goal`; a "random" goal is the final state of ANOTHER test trajectory (paper item 8).
+rope of `sim.goal` (any shaped goal of the registry `task.GOALS`); a "random" goal is the final
+state of ANOTHER test trajectory (docs/paper.md, "Evaluation").
 Episode j of every goal starts from the same test trajectory, and episode (goal, j) depends
-only on (EvalConfig.seed, goal, j), so a list with fewer goals or episodes is a sub-list of a
-larger one.
+only on (EvalConfig.seed, the goal's seed key, j) (`task.goal_seed_key`: the built-in goals
+keep their keys, a new goal gets one from its name), so a list with fewer goals or episodes is
+a sub-list of a larger one, and registering a goal changes no existing episode.
 
 The goal image is rendered from the goal state in the episode's own world (same DR visuals as
 the observations), so a learned model compares like with like. With `EvalConfig.dr` each
@@ -31,7 +33,7 @@ import numpy as np
 from PIL import Image
 
 from ropelab.config import EvalConfig, RandomizationConfig, SimConfig, from_dict, to_dict
-from ropelab.task import ALL_GOALS, RANDOM_GOAL
+from ropelab.task import GOALS, RANDOM_GOAL, goal_seed_key
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_user_json, write_json
 from ropelab.utils.seeding import child_seed, make_rng
@@ -126,8 +128,8 @@ def decode_png(text: str) -> np.ndarray:
 def check_goals(goals: tuple[str, ...] | list[str]) -> None:
     """UserError naming the first unknown goal."""
     for g in goals:
-        if g not in ALL_GOALS:
-            raise UserError(f"unknown goal {g!r}: use a comma list of {', '.join(ALL_GOALS)}")
+        if g not in GOALS:
+            raise UserError(f"unknown goal {g!r}: use a comma list of {', '.join(GOALS.names())}")
     if not goals:
         raise UserError("no goals given: use e.g. --goals 90,0,135,45,random")
 
@@ -168,7 +170,7 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
     episodes: list[Episode] = []
     try:
         for g in eval_cfg.goals:
-            gkey = ALL_GOALS.index(g)
+            gkey = goal_seed_key(g)
             fixed = None if g == RANDOM_GOAL else named_goal(g, sim)
             for j in range(eval_cfg.episodes):
                 seed = child_seed(eval_cfg.seed, _STREAM_EPISODE, gkey, j)

@@ -35,9 +35,9 @@ from ropelab.eval.episodes import EpisodeSet, load_episodes, make_episode_set, s
 from ropelab.eval.figures import Curve, curves_by_goal
 from ropelab.eval.rollout import rollout
 from ropelab.eval.tables import markdown_table
-from ropelab.plan.controllers import CONTROLLERS, ORACLES
+from ropelab.plan.controllers import CONTROLLERS
 from ropelab.sim.draw import save_png, strip
-from ropelab.task import PAPER_GOALS
+from ropelab.task import goal_order
 from ropelab.train.checkpoint import load_checkpoint, resolve
 from ropelab.train.rundir import check_run_simulator
 from ropelab.utils.errors import UserError
@@ -47,10 +47,16 @@ RESULTS_FORMAT = "ropelab-results-v1"
 
 
 def _check_who(run: Path | None, controller: str | None) -> None:
-    if (run is None) == (controller is None):
-        raise UserError("give exactly one of --run RUN or --controller NAME")
-    if controller is not None and controller not in CONTROLLERS:
-        raise UserError(f"unknown controller {controller!r}: use {', '.join(CONTROLLERS)}")
+    """A run (MPC), a controller, or a controller that scores with a run; UserError else."""
+    needs_run = controller is not None and CONTROLLERS.get(controller).meta.get("needs_run")
+    if run is None and controller is None:
+        raise UserError("give --run RUN, --controller NAME, or both for a controller that "
+                        "scores with a trained model")
+    if needs_run and run is None:
+        raise UserError(f"controller {controller!r} scores with a trained model: give --run")
+    if run is not None and controller is not None and not needs_run:
+        raise UserError(f"controller {controller!r} plans without a model: drop --run, or "
+                        "drop --controller to plan with the run's model")
     if run is not None:
         resolve(Path(run))
 
@@ -164,22 +170,21 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
     by_goal = eset.by_goal()
     keep = {eps[0].id for eps in by_goal.values()}
 
-    if run is not None:
-        facts = run_facts(Path(run))
-        label = label or facts["method"]
-        records = rollout(Path(run).resolve(), eset, cfg.plan, cfg.eval, device=cfg.train.device,
-                          keep_frames=keep, progress=progress)
+    facts = run_facts(Path(run)) if run is not None else {
+        "method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None,
+        "train_seed": None, "method_config": None}
+    label = label or controller or facts["method"]
+    # a true-simulator search runs the first eval.oracle_episodes of each goal; without a
+    # model its records depend on the episodes alone, so they are cached beside them
+    oracle = controller is not None and CONTROLLERS.get(controller).meta.get("oracle", False)
+    eset_run = eset.head(cfg.eval.oracle_episodes) if oracle else eset
+    if oracle and run is None:
+        cache = (Path(episodes_file).parent if episodes_file else out) / "oracle_cache"
+        records = _oracle_records(cfg, eset_run, cache, keep, progress, controller)
     else:
-        facts = {"method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None,
-                 "train_seed": None, "method_config": None}
-        label = label or controller
-        if controller in ORACLES:
-            cache = (Path(episodes_file).parent if episodes_file else out) / "oracle_cache"
-            subset = eset.head(cfg.eval.oracle_episodes)
-            records = _oracle_records(cfg, subset, cache, keep, progress, controller)
-        else:
-            records = rollout(controller, eset, cfg.plan, cfg.eval, keep_frames=keep,
-                              progress=progress)
+        records = rollout(controller, eset_run, cfg.plan, cfg.eval,
+                          run=Path(run).resolve() if run is not None else None,
+                          device=cfg.train.device, keep_frames=keep, progress=progress)
 
     summary = summarize_records(records)
     _write_outputs(out, cfg, eset, records, summary, label, run, controller, facts)
@@ -233,16 +238,13 @@ def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[
                                                       "start_mean", "iou_mean", "xor_mean"))]
                 for g, s in summary.items()])
     table = markdown_table({label: {g: load_summary(s) for g, s in summary.items()}},
-                           goals=[g for g in cfg_goal_order(summary)])
+                           goals=goal_order(summary))
     with atomic_write(out / "table.md", "w") as f:
         f.write(f"# {label}\n\n{table}")
     curves_by_goal(error_curves(records), out / "curves.png",
                    title=f"{label}: geom error vs action (mean, 95% CI)")
 
 
-def cfg_goal_order(summary: dict[str, Any]) -> list[str]:
-    """Goals in the paper's column order first, then any others."""
-    return [g for g in PAPER_GOALS if g in summary] + [g for g in summary if g not in PAPER_GOALS]
 
 
 def load_summary(d: dict[str, Any]) -> stats.Summary:

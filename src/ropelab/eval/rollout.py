@@ -31,7 +31,6 @@ from ropelab.eval.episodes import Episode, EpisodeSet
 from ropelab.plan.controllers import Controller, build_controller
 from ropelab.sim.world import RopeWorld
 from ropelab.task import geom_error, mask_iou, mask_xor
-from ropelab.utils.device import resolve_device
 from ropelab.utils.heap import keep_freed_memory
 from ropelab.utils.seeding import make_rng
 
@@ -40,7 +39,8 @@ from ropelab.utils.seeding import make_rng
 class RolloutSpec:
     """Everything a worker needs to build its controller and world (picklable)."""
 
-    controller: str  # "random" | "noop" | "oracle" | a run directory
+    controller: str | None  # a registered controller, or None: MPC over `run`
+    run: str | None  # a trained run directory (MPC, or a controller that needs a run)
     plan: PlanConfig
     eval: EvalConfig
     sim: SimConfig
@@ -84,7 +84,7 @@ def _build(spec: RolloutSpec) -> tuple[Controller, RopeWorld]:
     # (utils/heap.py; bench/bench_plan.py measures it). Computation is unchanged.
     keep_freed_memory()
     controller = build_controller(spec.controller, spec.plan, spec.eval,
-                                  resolve_device(spec.device))
+                                  Path(spec.run) if spec.run else None, spec.device)
     return controller, RopeWorld(spec.sim)
 
 
@@ -111,17 +111,18 @@ def worker_count(requested: int, jobs: int) -> int:
     return max(1, min(n, jobs))
 
 
-def rollout(controller: str | Path, eset: EpisodeSet, plan: PlanConfig, eval_cfg: EvalConfig,
-            device: str = "cpu", keep_frames: Collection[str] = (),
+def rollout(controller: str | None, eset: EpisodeSet, plan: PlanConfig, eval_cfg: EvalConfig,
+            run: Path | None = None, device: str = "cpu", keep_frames: Collection[str] = (),
             progress: bool = True) -> list[dict[str, Any]]:
-    """Records of `controller` on every episode of `eset`, in the list's order.
+    """Records of the registered `controller` (or, when None, MPC over `run`) on every
+    episode of `eset`, in the list's order.
 
     keep_frames: ids of the episodes whose frames to keep. workers: `eval_cfg.workers`.
     """
-    spec = RolloutSpec(str(controller), plan, eval_cfg, eset.sim, device)
+    spec = RolloutSpec(controller, str(run) if run else None, plan, eval_cfg, eset.sim, device)
     jobs = [(e, e.id in keep_frames) for e in eset.episodes]
     n_workers = worker_count(eval_cfg.workers, len(jobs))
-    label = Path(str(controller)).name
+    label = " ".join(x for x in (Path(run).name if run else None, controller) if x)
     bar = tqdm(total=len(jobs), desc=f"eval {label}", unit="ep", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
     records = []

@@ -366,3 +366,53 @@ def by_goal(stat: Callable[..., NestedSummary], *operands: Mapping[str, ArrayLik
                                  for i, g in enumerate(keys)])
         out[POOLED] = stat(*pooled, strata=labels, **kwargs)
     return out
+
+
+# ---- rank correlation ------------------------------------------------------------------------
+def rank_average(x: np.ndarray) -> np.ndarray:
+    """Ranks 1..n of a 1-D array, ties given the mean of the ranks they span."""
+    x = np.asarray(x, dtype=np.float64).ravel()
+    order = np.argsort(x, kind="stable")
+    sorted_x = x[order]
+    starts = np.flatnonzero(np.r_[True, sorted_x[1:] != sorted_x[:-1]])  # first of each tie
+    ends = np.r_[starts[1:], x.size]  # one past the last
+    group = np.repeat(np.arange(starts.size), ends - starts)
+    ranks = np.empty(x.size)
+    ranks[order] = (starts + ends + 1)[group] / 2.0  # mean of ranks starts+1 .. ends
+    return ranks
+
+
+def pearson(x: np.ndarray, y: np.ndarray) -> float:
+    """Pearson correlation; NaN when either side is constant or has fewer than 2 values."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if x.size < 2:
+        return math.nan
+    dx, dy = x - x.mean(), y - y.mean()
+    denom = math.sqrt(float(dx @ dx) * float(dy @ dy))
+    return float(dx @ dy) / denom if denom > 0 else math.nan
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman rank correlation: Pearson of the average-tie ranks (scipy's definition)."""
+    if np.size(x) != np.size(y):
+        raise ValueError(f"spearman needs equal lengths, got {np.size(x)} and {np.size(y)}")
+    return pearson(rank_average(x), rank_average(y))
+
+
+def permutation_spearman(x: np.ndarray, y: np.ndarray, permutations: int,
+                         rng: np.random.Generator) -> tuple[float, float]:
+    """(Spearman ρ of x and y, two-sided permutation p-value over `permutations` shuffles).
+
+    Spearman is Pearson on centred ranks; the shuffles permute y's ranks, all at once. A
+    shuffle that ties the observed ρ counts as extreme (1e-9 absorbs float rounding); p is
+    (1 + extreme) / (1 + permutations), never 0. NaN, NaN when either side is constant.
+    """
+    rx, ry = (r - r.mean() for r in (rank_average(x), rank_average(y)))
+    norm = float(np.sqrt((rx @ rx) * (ry @ ry)))
+    if norm == 0:
+        return math.nan, math.nan
+    rho = float(rx @ ry) / norm
+    shuffled = rng.permuted(np.broadcast_to(ry, (permutations, ry.size)), axis=1)
+    null = shuffled @ rx / norm
+    p = (1 + int((np.abs(null) >= abs(rho) - 1e-9).sum())) / (permutations + 1)
+    return rho, p

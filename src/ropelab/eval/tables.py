@@ -13,14 +13,9 @@ import math
 from collections.abc import Mapping, Sequence
 
 from ropelab.eval.stats import NestedSummary, Summary
-from ropelab.task import PAPER_GOALS
+from ropelab.task import PAPER_GOALS, goal_label
 
 PAPER_MISSING = "—"  # the paper's number of a method the paper does not report
-
-
-def goal_label(goal: str) -> str:
-    """Column header for a goal name: "90" -> "90°", "random" stays."""
-    return f"{goal}°" if goal.isdigit() else goal
 
 
 def format_cell(s: Summary | NestedSummary | None, digits: int = 2) -> str:

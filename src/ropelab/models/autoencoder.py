@@ -38,14 +38,12 @@ Design choices and why:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from ropelab.config import MethodConfig
+from ropelab.config import AutoencoderConfig
 from ropelab.models.base import WorldModel, obs_to_float
 from ropelab.models.conv import (
     FIGURE_COLUMNS,
@@ -57,18 +55,6 @@ from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import build_encoder
 from ropelab.models.losses import pixel_sq_error
 from ropelab.task import ACTION_DIM
-
-
-@dataclass
-class AutoencoderConfig(MethodConfig):
-    """Settings of the autoencoder baseline (module docstring)."""
-
-    encoder: str = ""  # resnet | cfm; "" = cfm, CFM's own encoder, as the cfm method uses
-    z_dim: int = 8  # latent size (CFM rope: 8)
-    dynamics: str = "reparam_w_tanh"  # linear (CFM's script) | mlp | reparam_w_tanh
-    hidden: int = 64  # hidden width of MLP dynamics
-    latent_loss_scale: float = 1.0  # weight of the latent prediction loss (CFM: 1)
-    rope_weight: float = 0.0  # extra reconstruction weight of rope pixels; 0 = CFM's plain MSE
 
 
 class Autoencoder(WorldModel):

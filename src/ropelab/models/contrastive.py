@@ -52,13 +52,11 @@ and the (tiny) forward model runs with autocast off.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from ropelab.config import MethodConfig, key_neutral
+from ropelab.config import ContrastiveConfig
 from ropelab.models.base import WorldModel, obs_to_float
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import build_encoder
@@ -77,23 +75,6 @@ LATENT_NORMS = {"none": lambda d: torch.nn.Identity(),
 
 # (z_t, z_next, action, frame id of o_t, frame id of o_{t+1}, frames per rank) for the loss
 _Encoded = tuple[Tensor, Tensor, Tensor, Tensor, Tensor, int]
-
-
-@dataclass
-class ContrastiveConfig(MethodConfig):
-    """Settings of the contrastive methods (`ours`, `cfm` and variants)."""
-
-    encoder: str = ""  # resnet | cfm; "" = the method's own (resnet for ours, cfm for cfm)
-    z_dim: int = 8  # latent size (CFM rope: 8)
-    dynamics: str = "reparam_w_tanh"  # linear | mlp | reparam_w_tanh (CFM's best for rope)
-    hidden: int = 64  # hidden width of MLP dynamics
-    latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
-    # (measured: makes the contrastive start robust; docs/training.md)
-    negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
-    own_negative: bool = key_neutral(False)  # with current: own z_t is a negative too (not CFM)
-    rotation_negatives: int = key_neutral(0)  # rotated o_{t+1} of the first N rows as negatives
-    encode_once: bool = False  # encode each distinct frame once (reads sequence batches)
-    sequence_length: int = 10  # window length T that encode_once reads
 
 
 class ContrastiveModel(WorldModel):

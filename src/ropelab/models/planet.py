@@ -51,14 +51,12 @@ Design choices and why:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from ropelab.config import MethodConfig
+from ropelab.config import PlanetConfig
 from ropelab.models.base import WorldModel
 from ropelab.models.conv import (
     FIGURE_COLUMNS,
@@ -70,20 +68,6 @@ from ropelab.models.conv import (
 )
 from ropelab.models.losses import pixel_sq_error
 from ropelab.task import ACTION_DIM
-
-
-@dataclass
-class PlanetConfig(MethodConfig):
-    """Settings of the PlaNet baseline (module docstring)."""
-
-    sequence_length: int = 10  # training window length T (paper data: whole 10-action runs)
-    free_nats: float = 3.0  # KL free nats per frame (PlaNet, CFM)
-    kl_scale: float = 1.0  # KL weight
-    belief_dim: int = 200  # deterministic GRU state (PlaNet; CFM train_planet.py --hidden-size)
-    state_dim: int = 30  # stochastic state (PlaNet; CFM --state-size)
-    hidden_dim: int = 200  # width of the prior / posterior MLPs (PlaNet)
-    min_std: float = 0.1  # std floor of prior and posterior (PlaNet; CFM planet_models.py)
-    rope_weight: float = 0.0  # extra reconstruction weight of rope pixels; 0 = PlaNet's loss
 
 
 def _gaussian(params: Tensor, min_std: float) -> tuple[Tensor, Tensor]:

@@ -24,13 +24,11 @@ Design choices and why:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 from torch import Tensor
 
-from ropelab.config import MethodConfig
+from ropelab.config import VisualForwardConfig
 from ropelab.models.base import WorldModel
 from ropelab.models.conv import (
     FIGURE_COLUMNS,
@@ -41,13 +39,6 @@ from ropelab.models.conv import (
 )
 from ropelab.models.losses import pixel_sq_error
 from ropelab.task import ACTION_DIM
-
-
-@dataclass
-class VisualForwardConfig(MethodConfig):
-    """Settings of the visual forward baseline (module docstring)."""
-
-    rope_weight: float = 0.0  # extra loss weight of rope pixels; 0 = CFM's plain MSE
 
 
 class VisualForward(WorldModel):

@@ -6,8 +6,8 @@ arrow, then the goal image framed in amber), `trajectory.gif` (the same frames, 
 mask IoU/XOR vs the goal image) and, when the goal state is known (named goals), the geom error
 after every action in `errors.json` and `errors.png`.
 
-Goal: "0" | "45" | "90" | "135" (the straight ropes of sim.goal, rendered in the episode's
-world) or a PNG file. A goal PNG must already be an RGB image of the observation size
+Goal: a shaped goal ("0", "45", "90", "135" or a registered shape: sim.goal, rendered in the
+episode's world) or a PNG file. A goal PNG must already be an RGB image of the observation size
 (SimConfig.image_size, 64x64); any other size or mode (RGBA, grey, palette) is a UserError
 rather than a silent resize or conversion, because the model and the rope mask threshold are
 only meaningful on images rendered like the training data. A PNG goal has no known state, so
@@ -31,7 +31,7 @@ from ropelab.data import storage
 from ropelab.plan.controllers import load_run_planner
 from ropelab.sim.draw import error_plot, save_gif, save_png, strip
 from ropelab.sim.world import RopeWorld
-from ropelab.task import NAMED_GOALS, geom_error, mask_iou, mask_xor
+from ropelab.task import geom_error, mask_iou, mask_xor, shaped_goals
 from ropelab.train.checkpoint import resolve
 from ropelab.train.rundir import check_run_simulator
 from ropelab.utils.device import resolve_device
@@ -99,10 +99,10 @@ def plan_episode(cfg: Config, run: Path, goal: str, start: str, out: Path,
     check_run_simulator(run, allow_sim_mismatch)
     if ":" in start:
         storage.check_dataset_simulator(Path(start.rpartition(":")[0]), allow_sim_mismatch)
-    is_named = goal in NAMED_GOALS
+    is_named = goal in shaped_goals()
     if not is_named and not (goal.lower().endswith(".png") or Path(goal).exists()):
-        raise UserError(f"unknown goal {goal!r}: use {', '.join(NAMED_GOALS)} or a path to a "
-                        "PNG")
+        raise UserError(f"unknown goal {goal!r}: use {', '.join(shaped_goals())} or a path to "
+                        "a PNG")
     if not is_named and not Path(goal).is_file():
         raise UserError(f"goal image not found: {goal}")
     sim, start_state, dr = parse_start(start, cfg.sim)

@@ -1,6 +1,6 @@
 """Model-predictive control over a WorldModel: the paper's one-step planner, and horizons.
 
-Per step (paper §item 7, CFM's planner): sample K candidate actions on the rope, predict each
+Per step (docs/paper.md, "Planning"; CFM's planner): sample K candidate actions on the rope, predict each
 next latent from the current one, execute the candidate whose prediction is nearest the goal
 latent. The current image is encoded once and its latent shared by the K candidates, so all
 K go through ONE batched `predict_shared` + `distance` call (CFM's reference loops over the
@@ -9,9 +9,9 @@ bench/bench_plan.py). The goal is encoded once per episode (`set_goal`).
 
 Horizon H > 1 (beyond the paper): sequences of H actions are rolled through `predict` H times
 (still one batched call per step) and scored by the distance of the LAST predicted latent to the
-goal; the first action of the best sequence is executed (receding horizon). Optimizers:
-"random" shooting (K sequences), or "cem" (cem_iterations rounds, keeping cem_elites; see
-plan.samplers.refit_sequences). Picks for later actions are drawn on the current rope mask.
+goal; the first action of the best sequence is executed (receding horizon). The search is a
+registered optimizer (plan.optimizers: "random" shooting, "cem", or a plugin's); at H = 1 it is
+always the paper's random shooting. Picks for later actions are drawn on the current rope mask.
 """
 
 from __future__ import annotations
@@ -22,11 +22,9 @@ from torch import Tensor
 
 from ropelab.config import PlanConfig
 from ropelab.models.base import WorldModel
-from ropelab.plan.samplers import search_sequence
+from ropelab.plan.optimizers import OPTIMIZERS, Search
 from ropelab.utils.device import autocast, resolve_precision
 from ropelab.utils.errors import UserError
-
-OPTIMIZERS = ("random", "cem")
 
 
 class MPCPlanner:
@@ -36,7 +34,8 @@ class MPCPlanner:
         if plan.candidates < 1 or plan.horizon < 1:
             raise UserError("plan.candidates and plan.horizon must be >= 1")
         if plan.horizon > 1 and plan.optimizer not in OPTIMIZERS:
-            raise UserError(f"unknown plan.optimizer {plan.optimizer!r}; use random or cem")
+            raise UserError(f"unknown plan.optimizer {plan.optimizer!r}; known: "
+                            f"{', '.join(OPTIMIZERS.names())}")
         if plan.optimizer == "cem" and not 1 <= plan.cem_elites <= plan.candidates:
             raise UserError("plan.cem_elites must be between 1 and plan.candidates")
         self.model = model.to(device).eval()
@@ -88,7 +87,6 @@ class MPCPlanner:
         """The best (H, 4) action sequence from `image` under the model."""
         p = self.plan
         latent = self.encode(image)
-        rounds = p.cem_iterations if p.horizon > 1 and p.optimizer == "cem" else 0
         scored: list[tuple[np.ndarray, np.ndarray]] = []
 
         def score(seqs: np.ndarray) -> np.ndarray:
@@ -96,8 +94,9 @@ class MPCPlanner:
             scored.append((seqs, costs))
             return costs
 
-        best, cost = search_sequence(image, rng, p.candidates, p.horizon, score, rounds,
-                                     p.cem_elites)
+        search = OPTIMIZERS.get(p.optimizer if p.horizon > 1 else "random").obj
+        best, cost = search(image, rng, Search(p.candidates, p.horizon, p.cem_iterations,
+                                               p.cem_elites), score)
         self.last_search = self._trace(latent, best, cost, *scored[0])
         return best
 

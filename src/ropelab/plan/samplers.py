@@ -12,8 +12,6 @@ such picks still land on or next to the rope, and `RopeWorld.step` grabs the nea
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from ropelab.sim.actions import sample_actions
@@ -54,24 +52,3 @@ def refit_sequences(elites: np.ndarray, rng: np.random.Generator, n: int) -> np.
     picks = elites[donors, np.arange(horizon)[None, :], PICK]
     fresh = np.concatenate([picks, moves], axis=-1).astype(np.float32)
     return np.concatenate([elites.astype(np.float32), fresh], axis=0)[:n]
-
-
-def search_sequence(image: np.ndarray, rng: np.random.Generator, candidates: int, horizon: int,
-                    score: Callable[[np.ndarray], np.ndarray], cem_iterations: int = 0,
-                    cem_elites: int = 1) -> tuple[np.ndarray, float]:
-    """The best (H, 4) sequence and its cost under `score` ((K, H, 4) -> (K,) costs): random
-    shooting over `candidates` sequences, refined by `cem_iterations` CEM rounds.
-
-    One search for the learned planner (score = the model's latent distance) and the oracle
-    (score = the true simulator's geom error), so "oracle with CEM" differs from a model with
-    CEM only in the model. With horizon 1 and no CEM rounds it draws and scores exactly the
-    paper's one-step candidates.
-    """
-    seqs = sample_sequences(image, rng, candidates, horizon)
-    costs = score(seqs)
-    for _ in range(cem_iterations):
-        elites = seqs[np.argsort(costs, kind="stable")[:cem_elites]]
-        seqs = refit_sequences(elites, rng, candidates)
-        costs = score(seqs)
-    best = int(np.argmin(costs))
-    return seqs[best], float(costs[best])

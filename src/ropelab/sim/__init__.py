@@ -1,4 +1,4 @@
-"""ropelab.sim — the MuJoCo rope world (CFM's rope_dr scene, PAPER.md item 1 and appendix).
+"""ropelab.sim — the MuJoCo rope world (CFM's rope_dr scene, docs/paper.md).
 
 Axis convention (the one place it is documented in code; `camera.py` does the conversions):
 
@@ -15,15 +15,24 @@ Axis convention (the one place it is documented in code; `camera.py` does the co
 - Links: (25, 2) world x, y in metres, link 0 to link 24.
 - Angles (goals): from image right, counter-clockwise as seen in the image (world +x towards +y).
 
-Importing this package chooses the GL backend (`render.choose_backend`) before MuJoCo loads.
-The gymnasium environment `ropelab/Rope-v0` is registered by `import ropelab` (`sim.env`).
+Importing this package is cheap: the names below load on first use (PEP 562), so that numpy
+helpers (`camera`, `actions`, `draw`) come without MuJoCo; the modules that need MuJoCo
+(`world`, `scene`, `render`) import `render` first, which chooses the GL backend before MuJoCo
+loads. The gymnasium environment `ropelab/Rope-v0` is registered by `import ropelab`
+(`sim.env`).
 """
 
-from ropelab.sim import render  # noqa: F401  (first: sets MUJOCO_GL before mujoco is imported)
-from ropelab.sim.actions import sample_actions
-from ropelab.sim.env import RopeEnv
-from ropelab.sim.goals import Goal, goal
-from ropelab.sim.world import RopeWorld
-from ropelab.task import rope_mask
+import importlib
+from typing import Any
 
-__all__ = ["RopeWorld", "RopeEnv", "goal", "Goal", "rope_mask", "sample_actions"]
+_EXPORTS = {"RopeWorld": "ropelab.sim.world", "RopeEnv": "ropelab.sim.env",
+            "goal": "ropelab.sim.goals", "Goal": "ropelab.sim.goals",
+            "rope_mask": "ropelab.task", "sample_actions": "ropelab.sim.actions"}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'ropelab.sim' has no attribute {name!r}")

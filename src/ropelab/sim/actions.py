@@ -1,6 +1,6 @@
-"""Pick-and-drag actions: pick sampling on the rope mask, and executing a drag.
+"""Pick-and-drag actions: pick sampling on the rope mask, and which link a pick grabs.
 
-Action (PAPER.md item 1, CFM): float32 (4,) in [-1, 1], `(u, v, dx, dy)`: pick point in
+Numpy only (the drag itself is physics: `sim.world`). Action (docs/paper.md, CFM): float32 (4,) in [-1, 1], `(u, v, dx, dy)`: pick point in
 normalised image coordinates and a displacement in image axes times `SimConfig.drag_scale_m`
 (conventions: `ropelab.sim` docstring, conversions: `ropelab.sim.camera`).
 
@@ -23,7 +23,6 @@ draws x 3 states found no exception either.
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from ropelab.config import SimConfig
@@ -57,30 +56,3 @@ def nearest_link(pick_uv: np.ndarray, link_xyz: np.ndarray, sim: SimConfig,
     """Index of the link whose projected centre is nearest the pick, in image space."""
     uv = camera.world_to_image(link_xyz[:, :2], sim, z_m=link_xyz[:, 2], cam_pos=cam_pos)
     return int(np.argmin(np.sum((uv - np.asarray(pick_uv)[None, :]) ** 2, axis=1)))
-
-
-def execute_drag(model: mujoco.MjModel, data: mujoco.MjData, sim: SimConfig,
-                 action: np.ndarray, link_body_ids: np.ndarray,
-                 cam_pos: np.ndarray | None = None) -> tuple[int, int]:
-    """Drag the link nearest the pick by (dx, -dy) * drag_scale_m; return (link, steps).
-
-    CFM (rope_dr.py): the target is fixed at the link's start position plus the displacement;
-    each physics step applies the planar force gain * (target - pos) to the link, until it is
-    within drag_tolerance_m or drag_max_steps have passed. Then `settle_steps` steps with no
-    force let the rope come (nearly) to rest before the next image. `steps` counts both.
-    """
-    action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-    link = nearest_link(action[:2], data.xpos[link_body_ids], sim, cam_pos)
-    body = int(link_body_ids[link])
-    target = data.xpos[body, :2] + camera.displacement_to_world(action[2:], sim)
-    steps = 0
-    for _ in range(sim.drag_max_steps):
-        error = target - data.xpos[body, :2]
-        if np.linalg.norm(error) <= sim.drag_tolerance_m:
-            break
-        data.xfrc_applied[body, :2] = sim.drag_gain_n_per_m * error
-        mujoco.mj_step(model, data)
-        steps += 1
-    data.xfrc_applied[body, :] = 0.0
-    mujoco.mj_step(model, data, sim.settle_steps)
-    return link, steps + sim.settle_steps

@@ -17,6 +17,8 @@ stays below it.
 from __future__ import annotations
 
 
+from ropelab.sim import render  # noqa: F401  (first: picks the GL backend before mujoco loads)
+
 import mujoco
 import numpy as np
 

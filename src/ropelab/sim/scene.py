@@ -14,8 +14,10 @@ make a 64x64 render ~50x faster with an image that looks the same at that size.
 
 from __future__ import annotations
 
-import numpy as np
+from ropelab.sim import render  # noqa: F401  (first: picks the GL backend before mujoco loads)
+
 import mujoco
+import numpy as np
 
 from ropelab.config import SimConfig
 

@@ -14,7 +14,8 @@ import mujoco
 import numpy as np
 
 from ropelab.config import RandomizationConfig, SimConfig
-from ropelab.sim import actions, randomize, scene
+from ropelab.sim import camera, randomize, scene
+from ropelab.sim.actions import nearest_link
 
 # Physics state: MuJoCo's full physics (qpos, qvel, act, time) plus the solver warm start, so
 # that a restored state continues bit-for-bit like the original (the warm start changes the
@@ -29,7 +30,7 @@ _MAX_HEIGHT_FACTOR = 5.0  # above this many radii a link flies (one on a crossin
 
 
 class RopeWorld:
-    """The rope world of PAPER.md item 1 (CFM's rope_dr scene), headless.
+    """The rope world of docs/paper.md (CFM's rope_dr scene), headless.
 
     `RopeWorld(sim, randomization)` builds the model once; `reset(rng)` draws a new initial
     shape (and DR parameters unless `randomization` is None), `step(action)` executes one drag.
@@ -90,7 +91,7 @@ class RopeWorld:
         return bool(inside and low and np.all(np.isfinite(self.data.qpos)))
 
     def step(self, action: np.ndarray) -> dict:
-        """Execute one pick-and-drag (see `actions.execute_drag`).
+        """Execute one pick-and-drag (see `execute_drag`).
 
         info: `link` (picked index), `physics_steps`, and `unstable` (True if the solver blew
         up during this drag and MuJoCo reset the rope to its straight rest pose; rare, the
@@ -99,7 +100,7 @@ class RopeWorld:
         action = np.asarray(action, dtype=np.float64).reshape(4)
         before = self.data.warning[_BAD_QACC].number
         mujoco.mj_kinematics(self.model, self.data)  # xpos of the current qpos, not one step old
-        link, steps = actions.execute_drag(self.model, self.data, self.sim, action,
+        link, steps = execute_drag(self.model, self.data, self.sim, action,
                                            self.link_body_ids, self.camera_position())
         mujoco.mj_forward(self.model, self.data)
         unstable = bool(self.data.warning[_BAD_QACC].number > before)
@@ -168,8 +169,56 @@ class RopeWorld:
         self.data.qpos[3:7] = [math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2)]
         mujoco.mj_forward(self.model, self.data)
 
+    def set_links(self, links: np.ndarray) -> None:
+        """Lay the rope flat, at rest, along the link centres `links` (n_links, 2) metres: each
+        link points along the shape's local direction (the centred difference of its
+        neighbours), link 0 at links[0]. The chain keeps its own link spacing, so a shape
+        whose centres are not `link_spacing_m` apart is followed as closely as the chain
+        allows; `links()` afterwards is the shape the goal really has."""
+        links = np.asarray(links, dtype=np.float64)
+        if links.shape != (self.sim.n_links, 2):
+            raise ValueError(f"set_links needs ({self.sim.n_links}, 2) positions, got "
+                             f"{links.shape}")
+        tangent = np.gradient(links, axis=0)
+        heading = np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[0:2] = links[0]
+        self.data.qpos[2] = self.sim.link_radius_m
+        self.data.qpos[3:7] = [math.cos(heading[0] / 2), 0.0, 0.0, math.sin(heading[0] / 2)]
+        for i in range(1, self.sim.n_links):  # the z hinge of joint i turns link i
+            address = self.model.jnt_qposadr[self.model.joint(f"J{i}z").id]
+            self.data.qpos[address] = heading[i] - heading[i - 1]
+        mujoco.mj_forward(self.model, self.data)
+
     def close(self) -> None:
         """Free the renderers' GL contexts."""
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers.clear()
+
+
+def execute_drag(model: mujoco.MjModel, data: mujoco.MjData, sim: SimConfig,
+                 action: np.ndarray, link_body_ids: np.ndarray,
+                 cam_pos: np.ndarray | None = None) -> tuple[int, int]:
+    """Drag the link nearest the pick by (dx, -dy) * drag_scale_m; return (link, steps).
+
+    CFM (rope_dr.py): the target is fixed at the link's start position plus the displacement;
+    each physics step applies the planar force gain * (target - pos) to the link, until it is
+    within drag_tolerance_m or drag_max_steps have passed. Then `settle_steps` steps with no
+    force let the rope come (nearly) to rest before the next image. `steps` counts both.
+    """
+    action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+    link = nearest_link(action[:2], data.xpos[link_body_ids], sim, cam_pos)
+    body = int(link_body_ids[link])
+    target = data.xpos[body, :2] + camera.displacement_to_world(action[2:], sim)
+    steps = 0
+    for _ in range(sim.drag_max_steps):
+        error = target - data.xpos[body, :2]
+        if np.linalg.norm(error) <= sim.drag_tolerance_m:
+            break
+        data.xfrc_applied[body, :2] = sim.drag_gain_n_per_m * error
+        mujoco.mj_step(model, data)
+        steps += 1
+    data.xfrc_applied[body, :] = 0.0
+    mujoco.mj_step(model, data, sim.settle_steps)
+    return link, steps + sim.settle_steps

@@ -130,10 +130,11 @@ def load_model(run_dir: Path, which: str = "best",
     `which` is "best" (lowest test loss; the last checkpoint if the run has no best yet) or
     "last" (`resolve`). The planner uses only this function.
     """
-    from ropelab.models.registry import build_method, parse_config
+    from ropelab.config import parse_method_config
+    from ropelab.models.registry import build_method
 
     ckpt = load_checkpoint(resolve(run_dir, which))
-    cfg = parse_config({**ckpt["model_config"], "method": ckpt["method"]}, "model_config")
+    cfg = parse_method_config({**ckpt["model_config"], "method": ckpt["method"]}, "model_config")
     model = build_method(cfg.method, cfg)
     model.load_state_dict(ckpt["model"])
     dev = device if isinstance(device, torch.device) else resolve_device(device)

@@ -9,8 +9,12 @@ The model is a sum over the study's stages of (units of work) x (unit cost measu
   each method's step cost relative to `ours` (METHOD_RATIOS, measured with `calibrate(all)`)
   and by the extra frames a variant encodes (rotated negatives), plus the per-epoch validation
   pass;
-- eval: episodes x actions x (an executed action + the controller's choice): the oracle
-  simulates K candidate drags, a learned method runs one batched planning call.
+- eval: episodes x actions x (an executed action + the controller's choice): a controller's
+  search is priced by its registry entry (`cost`: the oracle simulates K candidate drags), a
+  learned method runs H batched planning calls per round of its optimizer (`rounds`);
+- diagnose: the frames it encodes.
+The stages are the study plan's (study.plan), so the estimate prices exactly what runs; a
+method it has no measured cost ratio for is timed directly (`calibrate(methods=...)`).
 It ignores process start-up beyond a constant per stage, and contention from other jobs, so
 expect about +-25% (docs/benchmarks.md compares estimates with measured studies).
 """
@@ -25,12 +29,16 @@ from typing import Any
 
 import numpy as np
 
-from ropelab.config import Config, PlanConfig, SimConfig, apply_overrides, config_hash
+from ropelab.config import Config, PlanConfig, SimConfig
+from ropelab.plan.controllers import CONTROLLERS, StepCosts
+from ropelab.plan.optimizers import OPTIMIZERS, Search
+from ropelab.study.plan import Stage, StudyPlan
+from ropelab.utils.errors import UserError
 from ropelab.utils.timing import median_seconds
 
 # Step and planning cost of each method relative to `ours` (train step at batch 128, planning
 # one action at K = 100), per autocast precision. Measured with
-# `python -c "from ropelab.estimate import calibrate; print(calibrate(methods=ALL))"` on the
+# `python -c "from ropelab.study.estimate import calibrate; print(calibrate(methods=ALL))"` on the
 # 2-core Xeon (AMX-bf16) of docs/benchmarks.md; ratios move less across CPUs than seconds do.
 # visual_forward's fp32 planning ratio is re-measured on the 2-core EPYC (2026-12-18) after
 # `predict_shared` and the evaluation workers' kept heap (29.6); its bf16 one predates both.
@@ -53,7 +61,7 @@ ROTATION_NEGATIVE_COST = 1.76
 # 138): what the unit costs miss (collection's re-drawn unstable resets, checksums and fsyncs;
 # the trainer's data loading and checkpoints; the workers' start-up and model loading). The fp32
 # demo, not used for the fit, is the check (docs/benchmarks.md, "Estimates").
-FITTED = {"collect": 1.5, "train": 1.15, "eval": 1.2}
+FITTED = {"collect": 1.5, "train": 1.15, "eval": 1.2, "diagnose": 1.0}
 
 
 @dataclass
@@ -73,7 +81,10 @@ class Calibration:
         """(train step s, planning s per action) of `method`: timed, or scaled from `ours`."""
         if method in self.train_step_s:
             return self.train_step_s[method], self.plan_action_s[method]
-        train_ratio, plan_ratio = METHOD_RATIOS[self.precision].get(method, (1.0, 1.0))
+        if method not in METHOD_RATIOS[self.precision]:
+            raise UserError(f"the estimate cannot price method {method!r}: time it with "
+                            f"calibrate(methods=(..., {method!r}))")
+        train_ratio, plan_ratio = METHOD_RATIOS[self.precision][method]
         return self.train_step_s["ours"] * train_ratio, self.plan_action_s["ours"] * plan_ratio
 
 
@@ -171,77 +182,78 @@ def _step_factor(model: Any, batch_size: int) -> float:
     return 1.0 + ROTATION_NEGATIVE_COST * rotated / (2 * batch_size)
 
 
-def estimate(cfg: Config, cal: Calibration) -> dict[str, float]:
-    """Seconds per stage of `cfg`'s study (the keys of stages.json) on the calibrated machine."""
-    from ropelab.plan.controllers import ORACLES
-    from ropelab.study import seed_suffix
-
-    d, t, p, e = cfg.data, cfg.train, cfg.plan, cfg.eval
+def _collect_s(cfg: Config, cal: Calibration) -> float:
+    d = cfg.data
     test = d.test_trajectories or max(1, d.trajectories // 10)
     trajectories = d.trajectories + test
-    collect_s = (trajectories * (cal.reset_s + cal.render_s)
-                 + trajectories * d.length * (cal.action_s + cal.render_s))
+    seconds = (trajectories * (cal.reset_s + cal.render_s)
+               + trajectories * d.length * (cal.action_s + cal.render_s))
     shards = math.ceil(d.trajectories / d.shard_trajectories) + math.ceil(test / d.shard_trajectories)
-    collect_s = collect_s / _speedup(d.workers, cal.cores, shards) + STAGE_OVERHEAD_S
+    return seconds / _speedup(d.workers, cal.cores, shards) + STAGE_OVERHEAD_S
 
-    def steps_per_epoch(trajectories: int) -> int:
-        steps = math.ceil((trajectories or d.trajectories) * d.length / t.batch_size)
-        return min(steps, t.max_steps_per_epoch) if t.max_steps_per_epoch else steps
 
+def _train_s(stage: Stage, cal: Calibration) -> float:
+    cfg = stage.cfg
+    d, t = cfg.data, cfg.train
+    test = d.test_trajectories or max(1, d.trajectories // 10)
+    steps = math.ceil((t.trajectories or d.trajectories) * d.length / t.batch_size)
+    steps = min(steps, t.max_steps_per_epoch) if t.max_steps_per_epoch else steps
     validation = math.ceil(test * d.length / t.batch_size) * VALIDATION_COST
+    step_s = cal.method_cost(stage.method)[0] * _step_factor(cfg.model, t.batch_size)
     scale = t.batch_size / cal.batch_size  # step cost grows about linearly with the batch
+    return t.epochs * (steps + validation) * step_s * scale + STAGE_OVERHEAD_S
 
-    episodes = len(e.goals) * e.episodes
+
+def _eval_s(stage: Stage, cal: Calibration) -> float:
+    cfg = stage.cfg
+    e, p = cfg.eval, cfg.plan
     executed = cal.action_s + cal.render_s
+    if stage.controller:
+        entry = CONTROLLERS.get(stage.controller)
+        model_s = cal.method_cost(stage.method)[1] if stage.method else 0.0
+        per_action = executed + entry.cost(StepCosts(cal.action_s, cal.render_s, model_s), p, e)
+        oracle = entry.meta.get("oracle", False)
+    else:  # a learned planner: H model calls per scoring round of its optimizer
+        optimizer = OPTIMIZERS.get(p.optimizer if p.horizon > 1 else "random")
+        rounds = optimizer.rounds(Search(p.candidates, p.horizon, p.cem_iterations,
+                                         p.cem_elites))
+        per_action = executed + cal.method_cost(stage.method)[1] * p.horizon * rounds
+        oracle = False
+    per_goal = min(e.oracle_episodes or e.episodes, e.episodes) if oracle else e.episodes
+    n = len(e.goals) * per_goal
+    return n * p.actions * per_action / _speedup(e.workers, cal.cores, n) + STAGE_OVERHEAD_S
 
-    def train_s(step_s: float, trajectories: int) -> float:
-        return (t.epochs * (steps_per_epoch(trajectories) + validation) * step_s * scale
-                + STAGE_OVERHEAD_S)
 
-    def eval_s(per_action: float, n: int = episodes) -> float:
-        return (n * p.actions * per_action / _speedup(e.workers, cal.cores, n)
-                + STAGE_OVERHEAD_S)
+def _diagnose_s(stage: Stage, cal: Calibration) -> float:
+    """Encoding the probe's and the test frames (DiagnoseOptions' caps), at a forward pass's
+    share of a training step per 2 B frames; the fits and sweeps are small beside it."""
+    from ropelab.eval.diagnostics import DiagnoseOptions
 
-    # the oracle controllers may run a sub-list (eval.oracle_episodes per goal)
-    oracle_n = len(e.goals) * min(e.oracle_episodes or e.episodes, e.episodes)
+    options = DiagnoseOptions()
+    frames = options.probe_frames + options.test_frames
+    per_frame = cal.method_cost(stage.method)[0] * VALIDATION_COST / (2 * cal.batch_size)
+    return frames * per_frame + STAGE_OVERHEAD_S
 
-    controllers = {"noop": executed, "random": executed,
-                   "oracle": executed + e.oracle_candidates * cal.action_s,
-                   # K sequences of H simulated actions per search round
-                   "oracle_cem": executed + e.oracle_candidates * e.oracle_cem_horizon
-                   * (1 + e.oracle_cem_iterations) * cal.action_s}
-    # rows: (label, method, plan settings, whether it trains a run of its own, trajectories,
-    # the training step's cost relative to the method's default). A row trains only if no
-    # earlier row trains the same model and training settings: the study reuses that run
-    # (a plan-only variant, or one that repeats another variant's training).
-    rows = []
-    trained: set[str] = set()
-    for label, vcfg in [(m, cfg) for m in cfg.study.methods] + [
-            (label, apply_overrides(cfg, list(o))) for label, o in cfg.study_variants().items()]:
-        method = label if vcfg is cfg else vcfg.model.method
-        model = vcfg.method_config(method)
-        key = config_hash(model, vcfg.train)
-        rows.append((label, method, vcfg.plan, key not in trained, vcfg.train.trajectories,
-                     _step_factor(model, vcfg.train.batch_size)))
-        trained.add(key)
+
+def unpriced_methods(plan: StudyPlan) -> list[str]:
+    """The plan's methods without a measured cost ratio (plugins): `calibrate` times them."""
+    ratios = METHOD_RATIOS["float32"]
+    return sorted({s.method for s in plan.stages if s.method and s.method not in ratios})
+
+
+PRICES = {"collect": lambda stage, cal: _collect_s(stage.cfg, cal), "train": _train_s,
+          "eval": _eval_s, "diagnose": _diagnose_s}
+
+
+def estimate(plan: StudyPlan, cal: Calibration) -> dict[str, float]:
+    """Seconds per stage of the study plan (the keys of stages.json) on the calibrated machine;
+    a train stage that reuses an earlier run costs nothing and is left out."""
     stages: dict[str, float] = {}
-    for condition in ("nodr", "dr") if cfg.study.dr else ("nodr",):
-        stages[f"collect/{condition}"] = collect_s
-        for c in ("noop", *[c for c in cfg.study.controllers if c != "noop"]):
-            stages[f"eval/{c}/{condition}"] = eval_s(
-                controllers[c], oracle_n if c in ORACLES else episodes)
-        for label, method, plan, trains, trajectories, factor in rows:
-            step_s, plan_s = cal.method_cost(method)
-            step_s *= factor
-            # a horizon-H plan calls the model H times per scoring round, CEM 1 + its rounds
-            plan_s *= plan.horizon * (1 + (plan.cem_iterations if plan.optimizer == "cem"
-                                           and plan.horizon > 1 else 0))
-            for seed in cfg.study.method_seeds(label):
-                suffix = seed_suffix(seed, "/")
-                if trains:
-                    stages[f"train/{label}/{condition}{suffix}"] = train_s(step_s, trajectories)
-                stages[f"eval/{label}/{condition}{suffix}"] = eval_s(executed + plan_s)
-    return {name: s * FITTED[name.split("/")[0]] for name, s in stages.items()}
+    for stage in plan.stages:
+        if stage.reuses:
+            continue
+        stages[stage.name] = PRICES[stage.kind](stage, cal) * FITTED[stage.kind]
+    return stages
 
 
 def describe(stages: dict[str, float], done: set[str] = frozenset()) -> str:

@@ -1,0 +1,66 @@
+"""The settings of the built-in methods, registered by name (no model code is imported).
+
+Each class is the `config_class` of its method's model (`ropelab.models`); the field comments
+are the documentation (`--help`, docs/training.md). Registration order is the order in which
+the study trains the methods.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ropelab.config.base import MethodConfig, key_neutral, register_method_config
+
+
+@register_method_config("ours", "cfm", builtin=True)
+@dataclass
+class ContrastiveConfig(MethodConfig):
+    """Settings of the contrastive methods (`ours`, `cfm` and variants)."""
+
+    encoder: str = ""  # resnet | cfm; "" = the method's own (resnet for ours, cfm for cfm)
+    z_dim: int = 8  # latent size (CFM rope: 8)
+    dynamics: str = "reparam_w_tanh"  # linear | mlp | reparam_w_tanh (CFM's best for rope)
+    hidden: int = 64  # hidden width of MLP dynamics
+    latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
+    # (measured: makes the contrastive start robust; docs/training.md)
+    negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
+    own_negative: bool = key_neutral(False)  # with current: own z_t is a negative too (not CFM)
+    rotation_negatives: int = key_neutral(0)  # rotated o_{t+1} of the first N rows as negatives
+    encode_once: bool = False  # encode each distinct frame once (reads sequence batches)
+    sequence_length: int = 10  # window length T that encode_once reads
+
+
+@register_method_config("visual_forward", builtin=True)
+@dataclass
+class VisualForwardConfig(MethodConfig):
+    """Settings of the visual forward baseline (ropelab.models.visual_forward)."""
+
+    rope_weight: float = 0.0  # extra loss weight of rope pixels; 0 = CFM's plain MSE
+
+
+@register_method_config("autoencoder", builtin=True)
+@dataclass
+class AutoencoderConfig(MethodConfig):
+    """Settings of the autoencoder baseline (ropelab.models.autoencoder)."""
+
+    encoder: str = ""  # resnet | cfm; "" = cfm, CFM's own encoder, as the cfm method uses
+    z_dim: int = 8  # latent size (CFM rope: 8)
+    dynamics: str = "reparam_w_tanh"  # linear (CFM's script) | mlp | reparam_w_tanh
+    hidden: int = 64  # hidden width of MLP dynamics
+    latent_loss_scale: float = 1.0  # weight of the latent prediction loss (CFM: 1)
+    rope_weight: float = 0.0  # extra reconstruction weight of rope pixels; 0 = CFM's plain MSE
+
+
+@register_method_config("planet", builtin=True)
+@dataclass
+class PlanetConfig(MethodConfig):
+    """Settings of the PlaNet baseline (ropelab.models.planet)."""
+
+    sequence_length: int = 10  # training window length T (paper data: whole 10-action runs)
+    free_nats: float = 3.0  # KL free nats per frame (PlaNet, CFM)
+    kl_scale: float = 1.0  # KL weight
+    belief_dim: int = 200  # deterministic GRU state (PlaNet; CFM train_planet.py --hidden-size)
+    state_dim: int = 30  # stochastic state (PlaNet; CFM --state-size)
+    hidden_dim: int = 200  # width of the prior / posterior MLPs (PlaNet)
+    min_std: float = 0.1  # std floor of prior and posterior (PlaNet; CFM planet_models.py)
+    rope_weight: float = 0.0  # extra reconstruction weight of rope pixels; 0 = PlaNet's loss

@@ -1,0 +1,201 @@
+"""The config sections: one dataclass per concern, and `Config`, which holds them all.
+
+Field comments are the documentation (`field_docs` hands them to the CLI's --help): units in
+the name or the comment, paper-derived values cite their source (CFM =
+wilson1yan/contrastive-forward-model and its rope_dr.{xml,py}; docs/paper.md).
+
+Methods own their settings: `model:` holds the settings of the method a run trains
+(`model.method`), parsed with that method's registered class (`config.methods`); `models:`
+holds settings per method name for a config that runs several (the study) or switches
+(`--method`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ropelab.config import methods  # noqa: F401  (registers the built-in methods' settings)
+from ropelab.config.base import (DEFAULT_METHOD, MethodConfig, builtin_method_names,
+                                 default_method_config, key_neutral)
+from ropelab.task import FIGURE5_GOAL, PAPER_GOALS, ROPE_RGB_THRESHOLD
+
+
+@dataclass
+class SimConfig:
+    """The rope world (CFM's rope_dr.xml / rope_dr.py, re-derived, not copied)."""
+
+    n_links: int = 25  # capsule links B0..B24
+    link_radius_m: float = 0.008  # capsule radius (CFM size 0.008)
+    link_half_length_m: float = 0.01  # capsule half-length (CFM size 0.01)
+    link_spacing_m: float = 0.02  # distance between link centres
+    link_mass_kg: float = 0.00563  # CFM's link mass
+    joint_damping: float = 0.005  # CFM joint damping
+    joint_stiffness: float = 0.0  # bending stiffness of inter-link joints (CFM: none)
+    friction: tuple[float, float, float] = (1.0, 0.005, 0.001)  # slide, torsion, roll (CFM)
+    timestep_s: float = 0.002  # MuJoCo default, as CFM's dm_control scene
+    table_half_m: float = 0.3  # table is 0.6 x 0.6 m, walls at +-0.3 m (CFM)
+    camera_height_m: float = 0.73  # fixed top-down camera (CFM)
+    camera_fovy_deg: float = 45.0  # MuJoCo default fovy (CFM)
+    image_size: int = 64  # observation is image_size x image_size RGB
+    drag_scale_m: float = 0.075  # displacement (dx, dy) in [-1,1] times this (CFM)
+    drag_tolerance_m: float = 0.025  # drag stops within this distance of the target (CFM)
+    drag_max_steps: int = 40  # ... or after this many physics steps (CFM)
+    drag_gain_n_per_m: float = 30.0  # xfrc = gain * (target - pos) on the picked link (CFM)
+    settle_steps: int = 20  # physics steps with no force after a drag, so the image is at rest
+    reset_force_n: float = 0.8  # reset: planar forces U(-f, f) on a few links (CFM)
+    reset_force_links: tuple[int, ...] = (3, 8, 10, 20)  # links pushed at reset (CFM)
+    reset_force_steps: int = 130  # steps with the reset forces on (CFM)
+    reset_settle_steps: int = 50  # steps with no force after the reset forces (CFM)
+    rope_rgb_threshold: int = ROPE_RGB_THRESHOLD  # rope mask: every channel > this (CFM)
+
+
+@dataclass
+class RandomizationConfig:
+    """Domain randomization ranges, drawn once per trajectory from the trajectory's seed.
+
+    Whether DR is on is decided where it is used (`DataConfig.dr`, `EvalConfig.dr`); worlds
+    take `randomization=None` for no DR.
+
+    Ranges follow CFM's rope_dr.py where it has them; colours, texture and camera jitter are ours.
+    """
+
+    light_dir_jitter: float = 0.1  # +- on each light direction component (CFM)
+    light_pos_jitter_m: float = 0.1  # +- on light position (CFM)
+    light_diffuse_jitter: float = 0.3  # +- on diffuse intensity
+    ambient_jitter: float = 0.5  # +- on ambient intensity around the default (CFM 0.5)
+    specular_jitter: float = 0.1  # +- (CFM)
+    rope_rgb_jitter: float = 0.1  # +- per channel on the rope colour, kept bright (see mask)
+    table_rgb_jitter: float = 0.15  # +- per channel on the table colour
+    table_texture: bool = True  # a random checker/noise texture on the table
+    camera_pos_jitter_m: float = 0.01  # +- on camera x, y, z
+    friction_jitter: tuple[float, float, float] = (0.5, 0.002, 0.0005)  # +- around friction (CFM)
+    damping_extra_max: float = 1e-4  # damping += U(0, this) (CFM)
+    mass_jitter_kg: float = 0.0005  # +- per link (CFM)
+    inertia_jitter: float = 0.5e-7  # +- per link diagonal (CFM)
+
+
+@dataclass
+class DataConfig:
+    """A collected data set: N trajectories of T random pick-and-drag actions."""
+
+    out: str = "data/rope"  # data set directory
+    trajectories: int = 20000  # training trajectories (paper: 20,000 x 10 = 200k transitions)
+    length: int = 10  # actions per trajectory (paper: 10)
+    test_trajectories: int = 0  # held-out trajectories; 0 means 10% of `trajectories`, >= 1
+    shard_trajectories: int = 50  # trajectories per shard file (fixed: shards are seed-pure)
+    workers: int = 0  # worker processes; 0 means all cores
+    seed: int = 0  # base seed; shard i of split s uses child_seed(seed, s, i)
+    dr: bool = False  # domain randomization (see RandomizationConfig)
+
+
+DEFAULT_METHOD = "ours"  # the paper's method
+
+
+@dataclass
+class TrainConfig:
+    """The one trainer (Adam; paper values)."""
+
+    epochs: int = 30  # passes over the training split (paper: 30)
+    batch_size: int = 128  # transitions per optimizer step (paper: 128, so 127 negatives)
+    lr: float = 1e-3  # Adam learning rate (paper: 1e-3)
+    weight_decay: float = 1e-6  # paper: 1e-6
+    grad_clip: float = 20.0  # gradient-norm clip (CFM)
+    warmup_steps: int = 0  # linear lr warm-up from 0 (measured: lengthens the contrastive start)
+    seed: int = 0  # training seed: model init and batch order
+    device: str = "auto"  # auto (CUDA when present) | cpu | cuda
+    precision: str = "auto"  # autocast: auto (bf16 where the hardware runs it) | fp32 | bf16
+    channels_last: bool = True  # NHWC memory format for conv speed on CPU
+    compile: bool = False  # torch.compile the model
+    max_steps_per_epoch: int = 0  # 0 = full epoch; >0 caps steps (profiles that must be quick)
+    num_workers: int = 0  # DataLoader worker processes
+    figure_every: int = 1  # write the method's figure every this many epochs
+    augment_shift: int = 0  # random-shift augmentation, pixels (DrQ: 4); 0 = off (the paper)
+    augment_pairs: str = "same"  # same: one shift per transition or window | independent: per frame
+    trajectories: int = key_neutral(0)  # train on the first N training trajectories; 0 = all
+
+
+@dataclass
+class PlanConfig:
+    """Model-predictive control over a WorldModel."""
+
+    candidates: int = 100  # K candidate actions per step (CFM: 100)
+    horizon: int = 1  # planning horizon: 1 = the paper's one-step MPC; >1 = multi-step
+    optimizer: str = "random"  # for horizon > 1: random (shooting) | cem
+    cem_iterations: int = 3  # CEM refinement rounds
+    cem_elites: int = 10  # CEM elite count
+    actions: int = 20  # actions per episode (paper: 20)
+    precision: str = "auto"  # auto | fp32 | bf16 autocast for planning (bf16: ~4x on this CPU)
+    project_predictions: bool = key_neutral(False)  # predictions onto the encoder's set (not paper)
+
+
+@dataclass
+class EvalConfig:
+    """The paired evaluation: the same saved episode list for every method and controller."""
+
+    goals: tuple[str, ...] = PAPER_GOALS  # goals: a list of 90,0,135,45,random (paper's order)
+    episodes: int = 20  # episodes per goal (CFM: 1,000)
+    seed: int = 0  # seeds the episode list
+    workers: int = 0  # episode worker processes; 0 means all cores
+    oracle_candidates: int = 100  # K for the (expensive) oracle controller
+    oracle_cem_horizon: int = 3  # the oracle_cem controller: CEM over this many true-sim steps
+    oracle_cem_iterations: int = 1  # its CEM rounds (each simulates K x horizon drags)
+    # the oracle controllers on the first N episodes of each goal only (0 = all): a documented
+    # subset when their cost would blow a budget; G is then normalised on that subset
+    oracle_episodes: int = key_neutral(0)
+    dr: bool = False  # draw the evaluation episodes under domain randomization
+
+
+def _default_model() -> MethodConfig:
+    return default_method_config(DEFAULT_METHOD)
+
+
+@dataclass
+class StudyConfig:
+    """What `ropelab reproduce` runs: which methods, controllers and tables."""
+
+    methods: tuple[str, ...] = field(  # default: the built-in ones
+        default_factory=lambda: tuple(builtin_method_names()))
+    controllers: tuple[str, ...] = ("random", "noop", "oracle")  # reference controllers
+    dr: bool = True  # Table 2: also collect a DR data set, train on it, evaluate under DR
+    figure_goal: str = FIGURE5_GOAL  # the goal of the report's Figure-5 grid
+    seeds: tuple[int, ...] = (0,)  # training seeds of every method (train.seed is overridden)
+    single_seed_methods: tuple[str, ...] = ()  # methods (or variants) trained with seeds[0] only
+    # Extra rows beyond the paper's: label -> `section.field=value` overrides of this config,
+    # one of them model.method=NAME, e.g. {"ours cem h3": ["model.method=ours",
+    # "plan.horizon=3", "plan.optimizer=cem"]}. Trained (a run whose model and training
+    # settings equal another's is reused) and evaluated like a method, on the same episodes.
+    variants: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    diagnostics: bool = False  # also `ropelab diagnose` every run (~20 s each on 2 cores)
+    # Training-set sizes (transitions) of a scaling study: every method also trains on the
+    # data set's first N transitions for each N, as the rows "METHOD n=N" (study.plan;
+    # the whole data set is the method's own row), with the same epochs, so gradient steps
+    # per transition stay fixed; the report plots G against N. N must be a multiple of
+    # data.length and at most the data set's size.
+    scaling: tuple[int, ...] = ()
+    scaling_methods: tuple[str, ...] = ()  # the methods of the scaling rows; () = all methods
+
+    def method_seeds(self, method: str) -> tuple[int, ...]:
+        """The training seeds `method` runs with in the study."""
+        return self.seeds[:1] if method in self.single_seed_methods else self.seeds
+
+
+@dataclass
+class Config:
+    """Everything a stage needs; profiles fill it, the CLI overrides it."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    model: MethodConfig = field(default_factory=_default_model)  # the method a run trains
+    models: dict[str, MethodConfig] = field(default_factory=dict)  # settings per method name
+    train: TrainConfig = field(default_factory=TrainConfig)
+    plan: PlanConfig = field(default_factory=PlanConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    study: StudyConfig = field(default_factory=StudyConfig)
+
+    def method_config(self, name: str) -> MethodConfig:
+        """The settings method `name` runs with: `model` if it is the run's method, else its
+        `models` entry, else its defaults (UserError for an unknown name)."""
+        if name == self.model.method:
+            return self.model
+        return self.models.get(name) or default_method_config(name)

@@ -1,0 +1,344 @@
+"""The sections of one table of the study report, each a function of a `Table`: the paper's
+layout beside the paper's numbers, the rows' settings, the gap closure, the paired
+differences, the planning trace, where the ropes point, the diagnostics and the figures."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ropelab.config import default_method_config, to_dict
+from ropelab.eval import stats
+from ropelab.eval.measures import QUANTITIES, Diagnostics
+from ropelab.eval.tables import goal_label, markdown_table, paired_table
+from ropelab.eval.trace import EARLY, trace_summary, trace_table
+from ropelab.plan.controllers import CONTROLLERS
+from ropelab.report.loaders import Errors, Evaluations, diagnostics_of, on_common, ran
+from ropelab.report.paper import PaperTable
+from ropelab.study.plan import StudyPlan
+from ropelab.task import PAPER_GOALS, rope_axis, straight_goal_angles
+
+MIN_RUNS_FOR_CORRELATION = 5  # fewer runs than this: a rank correlation says nothing
+PERMUTATIONS = 10_000  # permutation test of a Spearman ρ: p resolved to ~0.01 at p = 0.05
+
+
+def table_rows(kinds: dict[str, str], paper_rows: list[str], in_paper: set[str],
+               study_methods: list[str], with_controllers: bool) -> list[str]:
+    """The rows of one table, from the evaluations a study holds (label -> results "kind").
+
+    The table's paper rows that were run, in the paper's order (baselines first, ours last);
+    then every method run that no paper table has, in the study's order, so that a new
+    method shows up in every table (beside "—" for the paper's number); then, in Tables 1-2,
+    the reference controllers in the registry's order.
+    """
+    methods = [label for label, kind in kinds.items() if kind == "model"]
+    order = {m: i for i, m in enumerate(study_methods)}
+    new = sorted((m for m in methods if m not in in_paper),
+                 key=lambda m: (order.get(m, len(order)), m))
+    rows = [m for m in paper_rows if m in methods] + new
+    if with_controllers:
+        rows += [c for c in CONTROLLERS.names() if kinds.get(c) == "controller"]
+    return rows
+
+
+@dataclass
+class Table:
+    """One table's evaluations and what every section derives from them."""
+
+    study: Path
+    spec: PaperTable
+    plan: StudyPlan
+    rows: dict[str, Evaluations]  # label -> evaluations, in table order
+    goals: list[str]
+    errors: Errors
+    figures: Path
+    name: str = ""
+    columns: tuple[str, ...] = field(default=PAPER_GOALS)
+
+    @property
+    def labels(self) -> list[str]:
+        return list(self.rows)
+
+    @property
+    def methods(self) -> list[str]:
+        return [label for label, row in self.rows.items() if row.kind == "model"]
+
+    @property
+    def variants(self) -> dict[str, tuple[str, ...]]:
+        """label -> overrides of the study's variants (not the scaling rows)."""
+        return {r.label: r.overrides for r in self.plan.rows if r.kind == "variant"}
+
+    @cached_property
+    def gaps(self) -> dict[str, dict[str, stats.NestedSummary]] | None:
+        """label -> goal -> gap closure G, where noop and the oracle ran."""
+        if "noop" not in self.errors or "oracle" not in self.errors:
+            return None
+        done = {g: ran(self.errors["oracle"][g]) for g in self.goals}
+        return {label: stats.by_goal(stats.gap_closure, self.errors[label], self.errors["noop"],
+                                     self.errors["oracle"], done, goals=self.goals)
+                for label in self.methods + [c for c in self.labels if c == "random"]}
+
+    @cached_property
+    def diagnostics(self) -> dict[str, list[Diagnostics | None]]:
+        """Each method row's diagnostics per seed (None: not diagnosed), read once."""
+        return {m: [diagnostics_of(self.study, self.spec.condition, r)
+                    for r in self.rows[m].results] for m in self.methods}
+
+
+def results_table(t: Table) -> list[str]:
+    """The paper's layout: final error per goal, the paper's value in parentheses."""
+    paper = t.spec.numbers()
+    paper = {m: paper.get(m, {}) for m in t.methods}  # a method the paper lacks: "—"
+    summaries = {label: {g: stats.nested_summary(e[..., ran(e)]) for g, e in per_goal.items()
+                         if ran(e).any()} for label, per_goal in t.errors.items()}
+    return [f"## {t.spec.title}\n", markdown_table(summaries, paper=paper, goals=t.columns)]
+
+
+def settings_line(label: str, row: Evaluations, variants: dict[str, tuple[str, ...]]) -> str:
+    """"`ours`: 3 training seeds (0, 1, 2); settings: the method's defaults", or the method
+    fields that differ from its defaults, and a variant's overrides."""
+    seeds = row.seeds()
+    text = f"`{label}`: {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} " \
+           f"({', '.join(map(str, seeds))})"
+    config, method = row.results[0].get("method_config"), row.results[0].get("method")
+    if config and method:
+        defaults = to_dict(default_method_config(method))
+        changed = [f"{k}={v}" for k, v in config.items() if k in defaults and defaults[k] != v]
+        text += "; settings: " + (", ".join(changed) if changed else "the method's defaults")
+    if label in variants:
+        text += f"; variant: {', '.join(variants[label])}"
+    return text
+
+
+def rows_section(t: Table) -> list[str]:
+    """Each row's seeds and settings, the oracles' episode subsets, and the seed spread."""
+    subsets = [f"`{c}`: the first {n} episodes of each goal (`eval.oracle_episodes`)"
+               for c in t.labels if c in CONTROLLERS and CONTROLLERS.get(c).meta.get("oracle")
+               and (n := t.rows[c].results[0]["config"]["eval"].get("oracle_episodes", 0))]
+    parts = ["Rows: " + "; ".join([settings_line(m, t.rows[m], t.variants) for m in t.methods]
+                                  + subsets) + ".\n"]
+    spread = []
+    for m in t.methods:
+        if len(t.rows[m].results) > 1:
+            pooled = np.concatenate([t.errors[m][g] for g in t.goals], axis=-1)
+            means = stats.nested_summary(pooled).seed_means
+            spread.append(f"`{m}` " + ", ".join(f"{x:.2f}" for x in means))
+    if spread:
+        parts.append("Per-seed means of the final error over all episodes (m): "
+                     + "; ".join(spread) + ".\n")
+    return parts
+
+
+def seconds_section(t: Table) -> list[str]:
+    """What a planner setting costs: seconds per episode of every row."""
+    seconds = {label: np.mean([e["seconds"] for e in row.episodes()])
+               for label, row in t.rows.items()}
+    first = t.rows[t.labels[0]].results[0]["config"]
+    workers = first["eval"]["workers"] or "one per core"
+    return [f"Seconds per {first['plan']['actions']}-action episode, mean over the row's "
+            f"episodes and seeds (one episode worker's wall time; workers: {workers}): "
+            + ", ".join(f"`{label}` {s:.2f}" for label, s in seconds.items()) + ".\n"]
+
+
+def gap_section(t: Table) -> list[str]:
+    """Gap closure G per goal and pooled, normalised by the oracle on the same episodes."""
+    if t.gaps is None:
+        return []
+    n = ", ".join(f"{goal_label(g)} {int(ran(t.errors['oracle'][g]).sum())}" for g in t.goals)
+    return ["\nGap closure G = (noop − row) / (noop − oracle): the share of the gap "
+            "between doing nothing and the greedy one-step oracle that the row closes "
+            "(1 = as good as the oracle, 0 = no better than noop, < 0 worse), a ratio of "
+            "mean errors per goal and over all episodes pooled (*all*), mean ± 95% "
+            "two-level bootstrap interval; **bold**: the interval excludes 0. "
+            "Normalised by the oracle on the same episodes, numerator and denominator "
+            f"alike ({n}).\n",
+            paired_table(t.gaps, goals=t.columns + (stats.POOLED,), header="G")]
+
+
+def difference_pairs(t: Table) -> list[tuple[str, str]]:
+    """(row, reference): each method against noop and the oracle, ours against cfm, and each
+    variant against its own method."""
+    errors = t.errors
+    pairs = [(m, ref) for ref in ("noop", "oracle") if ref in errors for m in t.methods]
+    if "ours" in errors and "cfm" in errors:
+        pairs.append(("ours", "cfm"))
+    pairs += [(label, base) for label, overrides in t.variants.items() if label in errors
+              for base in [o.split("=", 1)[1] for o in overrides
+                           if o.startswith("model.method=")] if base in errors]
+    return pairs
+
+
+def differences_section(t: Table) -> list[str]:
+    """Paired differences of the final error on the same episodes."""
+    diffs = {f"{a} − {b}": stats.by_goal(stats.nested_difference,
+                                         *on_common(t.errors[a], t.errors[b]), goals=t.goals)
+             for a, b in difference_pairs(t)}
+    if not diffs:
+        return []
+    return ["\nPaired differences of the final geom error on the same episodes (row "
+            "minus reference; negative = the row ends closer to the goal), mean ± 95% "
+            "two-level bootstrap interval (training seeds of each method drawn "
+            "independently, episodes drawn once for both: docs/evaluation.md); "
+            "**bold**: the interval excludes 0; *all*: every episode of every goal "
+            "pooled."
+            + (" `− noop`: does the model beat doing nothing? `− oracle`: how far is it "
+               "from the greedy one-step bound?" if t.spec.full else "") + "\n",
+            paired_table(diffs, goals=t.columns + (stats.POOLED,))]
+
+
+def trace_section(t: Table) -> list[str]:
+    """What the learned planners predicted against what happened (eval.trace)."""
+    traces = {m: s for m in t.methods if (s := trace_summary(
+        t.rows[m].episodes(), t.rows[m].results[0]["config"]["sim"]["drag_scale_m"]))
+        is not None}
+    if not traces:
+        return []
+    return [f"\nPlanning trace, actions 1–{EARLY} / the rest (all seeds' episodes): the "
+            "executed drag, the model's predicted and realised decrease of its own "
+            "distance to the goal per action, the true decrease of the geom error, and "
+            "how often the planner chose the smallest drag on offer or predicted no "
+            "gain at all (why planning stalls: docs/results.md).\n", trace_table(traces)]
+
+
+def axis_table(rows: dict[str, Evaluations], goals: list[str]) -> str:
+    """Per row and straight goal, where the final ropes point: the mean axis angle (circular,
+    over doubled angles, since an axis has no head), its resultant length R (1 = every episode
+    the same way, 0 = no preferred way) and the median elongation (`task.rope_axis`)."""
+    named = [g for g in goals if g in straight_goal_angles()]
+    lines = ["| row | " + " | ".join(f"{goal_label(g)} goal" for g in named) + " |",
+             "|---|" + "---|" * len(named)]
+    for label, row in rows.items():
+        cells = []
+        for g in named:
+            axes = [rope_axis(np.asarray(e["final_links"])) for e in row.episodes()
+                    if e["goal"] == g]
+            turn = np.mean(np.exp(2j * np.radians([a for a, _ in axes])))
+            angle = round(np.degrees(np.angle(turn)) / 2) % 180  # 179.8 reads 0, not 180
+            cells.append(f"{angle}° (R {abs(turn):.2f}), "
+                         f"×{np.median([x for _, x in axes]):.1f}")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def axis_section(t: Table) -> list[str]:
+    """Where the final ropes point, for the methods, noop and the oracle."""
+    if not any(g in straight_goal_angles() for g in t.goals):
+        return []
+    shown = {label: t.rows[label]
+             for label in t.methods + [c for c in t.labels if c in ("noop", "oracle")]}
+    return ["\nWhere the final ropes point, per named goal: the mean angle of the rope's "
+            "principal axis (0° = the world x axis, as the goals), its consistency R "
+            "(1 = every episode the same way, 0 = none) and the median elongation (×: "
+            "about 20 for a straight rope, 1–4 crumpled; `task.rope_axis`). Tells "
+            "\"laid straight, but the wrong way\" from \"not straightened\".\n",
+            axis_table(shown, t.goals)]
+
+
+def diagnostics_table(diagnostics: dict[str, list[Diagnostics | None]]) -> str:
+    """One line per method with diagnostics: each quantity's mean over its runs' seeds."""
+    lines = ["| method | " + " | ".join(q.name for q in QUANTITIES) + " |",
+             "|---|" + "---:|" * len(QUANTITIES)]
+    for label, per_seed in diagnostics.items():
+        found = [d for d in per_seed if d is not None]
+        if not found:
+            continue
+        cells = []
+        for q in QUANTITIES:
+            values = [v for d in found if (v := d.value(q)) is not None]
+            cells.append(f"{np.mean(values):.2f}" if values else "–")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n" if len(lines) > 2 else ""
+
+
+DIAGNOSTICS_TEXT = (
+    "\nRepresentation diagnostics (no planner; held-out test frames, "
+    "docs/evaluation.md): Spearman rank correlation of the planner's latent "
+    "distance with the true geom error over random pairs and near pairs (< 1 m), "
+    "R² of a ridge probe from the latent to the 25 × 2 link positions, and for "
+    "the one-step prediction the probe's R², the Spearman correlation, and its "
+    "error in the model's distance to the encoded next frame: as predicted, put "
+    "on the encoder's set (`model.project`), and for 'nothing moves' (the "
+    "current latent); toward the four named goals: the Spearman correlation of "
+    "the latent distance from the goal to each test frame with its geom error "
+    "(goal ρ), and the angle sweep (straight ropes every 15°): the Spearman "
+    "correlation of the latent distance to each named goal with the "
+    "geom error along the sweep (angle ρ), and the fraction of test frames "
+    "nearer the goal than the straight rope perpendicular to it, in the latent "
+    "(⊥ rank) and in geom error (⊥ rank, true): a ⊥ rank far below the true "
+    "one means 'straight, the wrong way' looks near the goal; and the distance "
+    "to the ropes 15° off the goal over that to the perpendicular one (15° / "
+    "⊥; far below the truth's means the latent is flat near the goal); mean "
+    "over the row's seeds.\n")
+
+
+def diagnostics_vs_planning(rows: dict[str, Evaluations],
+                            diagnostics: dict[str, list[Diagnostics | None]],
+                            pooled_g: dict[str, tuple[float, ...]],
+                            variants: dict[str, tuple[str, ...]]) -> str:
+    """Across trained runs, the Spearman correlation of each diagnostic with the run's pooled
+    G: which property of a representation goes with planning well. One point per run and
+    training seed; a row that only changes the planner (a `plan.` override) reuses its
+    method's run and is left out, so no run counts twice. The p-value is a two-sided
+    permutation test (seeded, so the report is reproducible)."""
+    points: dict[str, tuple[float, Diagnostics]] = {}  # run name -> (G, diagnostics)
+    for label, row in rows.items():
+        if any(o.startswith("plan.") for o in variants.get(label, ())):
+            continue
+        for result, d, g in zip(row.results, diagnostics.get(label, ()),
+                                pooled_g.get(label, ())):
+            if d is not None and np.isfinite(g):
+                points.setdefault(Path(result["run"]).name, (float(g), d))
+    if len(points) < MIN_RUNS_FOR_CORRELATION:
+        return ""
+    rng = np.random.default_rng(0)
+    lines = ["| diagnostic | Spearman ρ with G | p (permutation) | runs |", "|---|---:|---:|---:|"]
+    names = list(next(iter(points.values()))[1].unitless())
+    for name in names:
+        pairs = [(g, v) for g, d in points.values() if (v := d.unitless()[name]) is not None]
+        if len(pairs) < MIN_RUNS_FOR_CORRELATION:
+            continue
+        g, v = (np.array(x) for x in zip(*pairs))
+        rho, p = stats.permutation_spearman(v, g, PERMUTATIONS, rng)
+        if np.isfinite(rho):  # a diagnostic with one value for every run ranks nothing
+            lines.append(f"| {name} | {rho:+.2f} | {p:.3f} | {len(pairs)} |")
+    return "\n".join(lines) + "\n"
+
+
+def diagnostics_section(t: Table) -> list[str]:
+    """The diagnostics table, and which diagnostic goes with G across the runs."""
+    table = diagnostics_table(t.diagnostics)
+    if not table:
+        return []
+    parts = [DIAGNOSTICS_TEXT, table]
+    pooled = {m: t.gaps[m][stats.POOLED].seed_means for m in t.methods} if t.gaps else {}
+    across = diagnostics_vs_planning({m: t.rows[m] for m in t.methods}, t.diagnostics, pooled,
+                                     t.variants)
+    if across:
+        parts += ["\nWhich diagnostic goes with planning well: across the trained runs "
+                  "(one point per run and training seed; rows that change only the planner "
+                  "reuse a run and are left out), the Spearman rank correlation of each "
+                  "diagnostic with the run's pooled G, and a two-sided permutation p-value "
+                  f"({PERMUTATIONS:,} shuffles of G).\n", across]
+    return parts
+
+
+def figures_section(t: Table, cfg: dict[str, Any]) -> list[str]:
+    """The error curves and Figure 5 (the first training seed of each row)."""
+    from ropelab.eval.report import compare, write_comparison
+
+    goal = cfg["study"]["figure_goal"]
+    out = t.figures / t.name
+    cmp = compare({label: row.dirs[0] for label, row in t.rows.items()})
+    write_comparison(cmp, out, paper={m: t.spec.numbers().get(m, {}) for m in t.methods},
+                     title=t.spec.title, goals=t.columns, figure_goal=goal)
+    parts = [f"\n![geom error vs action]({out.relative_to(t.study)}/curves.png)\n"]
+    if (out / "figure5.png").is_file():
+        parts.append(f"\n*Figure 5 ({t.spec.condition}): every method toward the "
+                     f"{goal_label(goal)} goal, a frame every 4 actions (rows: methods, "
+                     "first training seed; last column: the goal).*\n\n"
+                     f"![Figure 5]({out.relative_to(t.study)}/figure5.png)\n")
+    return parts

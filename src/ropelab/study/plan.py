@@ -1,0 +1,229 @@
+"""The study plan: every row and stage of `ropelab reproduce`, derived once from the config.
+
+Pure: it runs nothing and writes nothing. `Study.run` (study.run) executes its stages,
+`estimate` (study.estimate) prices them and the report (ropelab.report) reads the same names,
+so the layout of a study directory is defined here only:
+
+```
+STUDY/data/{nodr,dr}-KEY/                      collect/CONDITION
+STUDY/runs/METHOD[-seedN]-CONDITION-KEY/       train/LABEL/CONDITION[/seedN]
+STUDY/results/CONDITION/SLUG[-seedN]-KEY/      eval/LABEL/CONDITION[/seedN]
+STUDY/diagnostics/CONDITION/RUN/               diagnose/LABEL/CONDITION[/seedN]
+```
+
+Each KEY hashes everything that decides the stage's output, so editing the profile reruns
+exactly the stages it affects. Rows: the methods, the `study.variants` (a method with
+overrides) and the `study.scaling` sizes; a row whose training equals an earlier row's
+(a plan-only variant) reuses that run: its train stage is marked `reuses`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from functools import cached_property
+
+from ropelab.config import Config, apply_overrides, config_hash
+from ropelab.data.storage import installed_mujoco, key_view
+from ropelab.plan.controllers import CONTROLLERS
+from ropelab.utils.errors import UserError
+
+CONDITIONS = ("nodr", "dr")  # without and with domain randomization (Tables 1 and 2)
+
+
+def seed_suffix(seed: int, sep: str) -> str:
+    """"" for training seed 0 (stage and directory names as in a one-seed study), else
+    `sep` + "seed<N>"."""
+    return f"{sep}seed{seed}" if seed else ""
+
+
+def scaling_label(method: str, transitions: int, full: int = 0) -> str:
+    """The row label of `method` trained on `transitions` of the data set's `full`
+    transitions (study.scaling): the method's own label for the whole data set."""
+    return method if transitions == full else f"{method} n={transitions}"
+
+
+@dataclass(frozen=True)
+class Row:
+    """A table row that plans with a trained model: a method, a variant or a scaling size."""
+
+    label: str  # "ours", "ours cem h3", "ours n=2000"
+    method: str  # the registry name it trains
+    cfg: Config  # the study's config with the row's overrides applied
+    overrides: tuple[str, ...]  # `section.field=value` (empty for a method's own row)
+    seeds: tuple[int, ...]  # training seeds
+    kind: str  # "method" | "variant" | "scaling"
+
+    @property
+    def plan_only(self) -> bool:
+        """Whether the row changes only planner settings (it reuses its method's runs)."""
+        return any(o.startswith("plan.") for o in self.overrides)
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage: its stages.json name, its output directory (relative to the study), and
+    what it runs."""
+
+    name: str
+    kind: str  # "collect" | "train" | "eval" | "diagnose"
+    condition: str
+    path: str
+    cfg: Config  # the config the stage runs with
+    label: str = ""  # the row or controller
+    seed: int = 0
+    method: str = ""  # train: the method trained
+    run: str = ""  # eval / diagnose of a model: the run's path; train: its own
+    controller: str = ""  # eval of a controller
+    data: str = ""  # the condition's data set path
+    episodes: str = ""  # eval: the episode list it reuses ("" for the first, which writes it)
+    reuses: str = ""  # train: an earlier stage that makes the same run (nothing to do)
+
+
+class StudyPlan:
+    """The rows and stages of the study `cfg` (UserError for a bad variant or scaling size)."""
+
+    def __init__(self, cfg: Config) -> None:
+        self.cfg = cfg
+        for method in cfg.study.methods:  # an unknown name fails before any stage runs
+            cfg.method_config(method)
+        for name in cfg.study.controllers:
+            CONTROLLERS.get(name)
+        self.rows = self._rows()
+
+    @property
+    def conditions(self) -> tuple[str, ...]:
+        return CONDITIONS if self.cfg.study.dr else CONDITIONS[:1]
+
+    @property
+    def controllers(self) -> list[str]:
+        """The reference controllers, noop first (it writes the episode list)."""
+        return ["noop"] + [c for c in self.cfg.study.controllers if c != "noop"]
+
+    # ---- rows --------------------------------------------------------------------------
+    def scaling_overrides(self) -> dict[str, tuple[str, ...]]:
+        """The `study.scaling` rows, smallest size first: label -> overrides."""
+        cfg, out = self.cfg, {}
+        full = cfg.data.trajectories * cfg.data.length
+        for n in sorted(cfg.study.scaling):
+            if n <= 0 or n % cfg.data.length or n > full:
+                raise UserError(f"study.scaling: {n} transitions must be a positive multiple of "
+                                f"data.length ({cfg.data.length}) and at most the data set's "
+                                f"{full}")
+            if n == full:
+                continue  # the method's own row is that size
+            for method in cfg.study.scaling_methods or cfg.study.methods:
+                out[scaling_label(method, n)] = (f"model.method={method}",
+                                                 f"train.trajectories={n // cfg.data.length}")
+        return out
+
+    def _variant(self, label: str, overrides: tuple[str, ...], kind: str) -> Row:
+        study = self.cfg.study
+        if label in study.methods or label in study.controllers:
+            raise UserError(f"study.variants: {label!r} is already a method or controller")
+        methods = [o.split("=", 1)[1] for o in overrides if o.startswith("model.method=")]
+        if not methods:
+            raise UserError(f"study.variants.{label}: name its method with model.method=NAME")
+        cfg = apply_overrides(self.cfg, list(overrides))
+        cfg.method_config(cfg.model.method)
+        return Row(label, cfg.model.method, cfg, tuple(overrides), study.method_seeds(label),
+                   kind)
+
+    def _rows(self) -> list[Row]:
+        """Scaling rows (smallest first, so an interrupted scaling study has its cheap sizes
+        done), the methods, then the other variants."""
+        study = self.cfg.study
+        scaling = [self._variant(label, o, "scaling")
+                   for label, o in self.scaling_overrides().items()]
+        variants = [self._variant(label, tuple(o), "variant")
+                    for label, o in study.variants.items()]
+        methods = [Row(m, m, self.cfg, (), study.method_seeds(m), "method")
+                   for m in study.methods]
+        return scaling + methods + variants
+
+    def row(self, label: str) -> Row | None:
+        return next((r for r in self.rows if r.label == label), None)
+
+    # ---- paths -------------------------------------------------------------------------
+    def data_cfg(self, condition: str) -> Config:
+        """The config a condition's data set is collected with."""
+        return dataclasses.replace(self.cfg, data=dataclasses.replace(
+            self.cfg.data, dr=condition == "dr"))
+
+    def data_path(self, condition: str) -> str:
+        """Named by a hash of what decides its bytes (`storage.key_view`: not the worker
+        count or the output path) and the MuJoCo release, so an upgraded install collects
+        anew (and so retrains and re-evaluates: those keys include this name)."""
+        cfg = self.data_cfg(condition)
+        key = config_hash(cfg.sim, key_view(cfg.data),
+                          cfg.randomization if cfg.data.dr else None, installed_mujoco())
+        return f"data/{condition}-{key}"
+
+    def train_cfg(self, row: Row, condition: str, seed: int) -> Config:
+        base = row.cfg
+        return dataclasses.replace(self.data_cfg(condition),
+                                   model=base.method_config(row.method),
+                                   train=dataclasses.replace(base.train, seed=seed))
+
+    def run_path(self, row: Row, condition: str, seed: int) -> str:
+        cfg = self.train_cfg(row, condition, seed)
+        data_name = self.data_path(condition).rsplit("/", 1)[1]
+        key = config_hash(cfg.model, cfg.train, data_name)
+        return f"runs/{row.method}{seed_suffix(seed, '-')}-{condition}-{key}"
+
+    def eval_cfg(self, condition: str, plan_from: Config | None = None) -> Config:
+        """The study's config under `condition`, planning with `plan_from`'s plan settings."""
+        return dataclasses.replace(self.cfg, plan=(plan_from or self.cfg).plan,
+                                   eval=dataclasses.replace(self.cfg.eval,
+                                                            dr=condition == "dr"))
+
+    def eval_path(self, label: str, condition: str, cfg: Config, who: str,
+                  seed: int = 0, oracle: bool = False) -> str:
+        """`who`: the run's directory name or the controller. `eval.oracle_episodes` only
+        changes what a true-simulator search runs: out of the other keys."""
+        eval_key = cfg.eval if oracle else dataclasses.replace(cfg.eval, oracle_episodes=0)
+        data_name = self.data_path(condition).rsplit("/", 1)[1]
+        key = config_hash(eval_key, cfg.plan, data_name, who)
+        slug = label.replace(" ", "_")
+        return f"results/{condition}/{slug}{seed_suffix(seed, '-')}-{key}"
+
+    # ---- stages ------------------------------------------------------------------------
+    @cached_property
+    def stages(self) -> list[Stage]:
+        """Every stage in the order `Study.run` executes them."""
+        out: list[Stage] = []
+        made: dict[str, str] = {}  # run path -> the train stage that makes it
+        for condition in self.conditions:
+            data = self.data_path(condition)
+            out.append(Stage(f"collect/{condition}", "collect", condition, data,
+                             self.data_cfg(condition), data=data))
+            episodes = ""
+            for c in self.controllers:
+                cfg = self.eval_cfg(condition)
+                oracle = CONTROLLERS.get(c).meta.get("oracle", False)
+                path = self.eval_path(c, condition, cfg, c, oracle=oracle)
+                out.append(Stage(f"eval/{c}/{condition}", "eval", condition, path, cfg,
+                                 label=c, controller=c, data=data, episodes=episodes))
+                episodes = episodes or f"{path}/episodes.json"
+            for row in self.rows:
+                for seed in row.seeds:
+                    suffix = seed_suffix(seed, "/")
+                    run = self.run_path(row, condition, seed)
+                    out.append(Stage(f"train/{row.label}/{condition}{suffix}", "train",
+                                     condition, run, self.train_cfg(row, condition, seed),
+                                     label=row.label, seed=seed, method=row.method, run=run,
+                                     data=data, reuses=made.get(run, "")))
+                    made.setdefault(run, out[-1].name)
+                    cfg = self.eval_cfg(condition, row.cfg)
+                    out.append(Stage(f"eval/{row.label}/{condition}{suffix}", "eval",
+                                     condition, self.eval_path(row.label, condition, cfg,
+                                                               run.rsplit("/", 1)[1], seed),
+                                     cfg, label=row.label, seed=seed, method=row.method,
+                                     run=run, data=data, episodes=episodes))
+                    if self.cfg.study.diagnostics:
+                        out.append(Stage(f"diagnose/{row.label}/{condition}{suffix}",
+                                         "diagnose", condition,
+                                         f"diagnostics/{condition}/{run.rsplit('/', 1)[1]}",
+                                         self.cfg, label=row.label, seed=seed,
+                                         method=row.method, run=run, data=data))
+        return out
