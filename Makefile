@@ -16,7 +16,9 @@ setup:
 demo: setup
 	$(PY) -m ropelab reproduce --profile demo --out $(DEMO_OUT)
 
+# lint-imports: the layers contract of pyproject.toml (docs/architecture.md), then the tests.
 test: setup
+	.venv/bin/lint-imports
 	$(PYTEST)
 
 test-slow: setup

@@ -320,7 +320,8 @@ def _transition_test_accuracy(run: Path, data: Path) -> tuple[float, float]:
 def _planning_errors(run: Path, data: Path, episodes: Path, out: Path) -> dict[str, float]:
     """Final geometric error per episode id: one-step MPC (PlanConfig defaults) with the best
     checkpoint of `run` on the saved episode list `episodes`."""
-    from ropelab.eval.evaluate import evaluate, load_results
+    from ropelab.eval.evaluate import evaluate
+    from ropelab.eval.results import load_results
 
     evaluate(Config(), data, out, run=run, episodes_file=episodes, progress=False)
     return {r["id"]: r["final_error"] for r in load_results(out)["episodes"]}

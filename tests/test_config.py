@@ -137,7 +137,7 @@ def test_a_bad_scaling_size_is_one_clear_error(size):
 
     cfg = apply_overrides(load_profile("scaling"), [f"study.scaling=[{size}]"])
     with pytest.raises(UserError, match="study.scaling: .* positive multiple of data.length"):
-        StudyPlan(cfg)
+        StudyPlan(cfg).rows
 
 
 def test_a_key_neutral_field_at_its_default_keeps_the_old_key():

@@ -1,7 +1,9 @@
-"""A method from another package: pip-installed beside ropelab, found through its entry point
-(group `ropelab.methods`) by the whole smoke study and by train, eval and plan, with no file of
-ropelab's src/ changed. The plugin is tests/plugins/ropelab_mlp_method, the example of
-docs/architecture.md (a test below checks that the two are the same code).
+"""Extensions from other packages: pip-installed beside ropelab, found through their entry
+points, used by the whole smoke study and by train, eval and plan, with no file of ropelab's
+src/ changed. tests/plugins/ropelab_mlp_method adds a method (group `ropelab.methods`; the
+example of docs/architecture.md, a test below checks that the two are the same code);
+tests/plugins/ropelab_extras adds a goal shape, a controller and a planner optimizer, one
+module each (groups `ropelab.goals`, `ropelab.controllers`, `ropelab.optimizers`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = Path(__file__).parent / "plugins" / "ropelab_mlp_method"
+EXTRAS = Path(__file__).parent / "plugins" / "ropelab_extras"
 NAME = "mlp_contrastive"  # its entry point's name
+GOAL, CONTROLLER, OPTIMIZER = "arc", "nudge", "best_of_two"  # the extras' names
 SMOKE = ["--set", "eval.workers=1", "--set", "data.workers=1"]  # spawn costs more than it saves
 
 
@@ -42,17 +46,22 @@ def plugin(tmp_path_factory) -> dict:
     """The plugin installed into a temporary site directory, and the smoke study run with it."""
     root = tmp_path_factory.mktemp("plugin")
     before = _src_status()
-    source = root / "source"  # setuptools builds in the source tree: keep tests/ clean
-    shutil.copytree(PLUGIN, source)
     site = root / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-                    "--no-build-isolation", "--no-index", "--target", str(site), str(source)],
-                   check=True, capture_output=True, timeout=300)
+    for package in (PLUGIN, EXTRAS):
+        source = root / package.name  # setuptools builds in the source tree: keep tests/ clean
+        shutil.copytree(package, source)
+        subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+                        "--no-build-isolation", "--no-index", "--target", str(site),
+                        str(source)], check=True, capture_output=True, timeout=300)
     path = os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")]))
     env = {**os.environ, "PYTHONPATH": path}
     study = root / "study"
+    variant = f'study.variants={{"cfm {OPTIMIZER}": [model.method=cfm, plan.horizon=2, ' \
+              f'plan.optimizer={OPTIMIZER}]}}'
     r = _ropelab(env, "reproduce", "--profile", "smoke", "--out", str(study), *SMOKE,
-                 "--set", f"study.methods=[cfm,{NAME}]", "--set", "study.controllers=[noop]")
+                 "--set", f"study.methods=[cfm,{NAME}]",
+                 "--set", f"study.controllers=[noop,{CONTROLLER}]",
+                 "--set", f"eval.goals=[90,{GOAL},random]", "--set", variant)
     assert r.returncode == 0, r.stderr[-4000:]
     return {"env": env, "study": study, "root": root, "src_before": before}
 
@@ -106,3 +115,40 @@ def test_docs_show_exactly_the_plugin():
     assert (PLUGIN / "ropelab_mlp_method.py").read_text() in blocks
     entry = (PLUGIN / "pyproject.toml").read_text().split("[project.entry-points", 1)[1]
     assert any("[project.entry-points" + entry.split("\n\n")[0] in b for b in blocks)
+
+
+def test_the_goal_controller_and_optimizer_of_another_package_run_in_the_study(plugin):
+    md = (plugin["study"] / "report.md").read_text()
+    table1 = md.split("## Table 1", 1)[1].split("\n## ", 1)[0]
+    assert f"| random | {GOAL} |" in table1.splitlines()[2]  # a column of its own, last
+    assert f"| {CONTROLLER} |" in table1 and f"| cfm {OPTIMIZER} |" in table1
+    stages = json.loads((plugin["study"] / "stages.json").read_text())
+    assert {f"eval/{CONTROLLER}/nodr", f"eval/cfm {OPTIMIZER}/nodr"} <= set(stages)
+    result = next((plugin["study"] / "results" / "nodr").glob(f"{CONTROLLER}-*/results.json"))
+    goals = {e["goal"] for e in json.loads(result.read_text())["episodes"]}
+    assert goals == {"90", GOAL, "random"}
+
+
+PROBE = ("import sys\nfrom ropelab.cli import main\nrc = main(sys.argv[1:])\n"
+         "names = ('torch', 'ropelab_mlp_method', 'ropelab_arc_goal', "
+         "'ropelab_nudge_controller', 'ropelab_best_of_two')\n"
+         "print('LOADED', [n for n in names if n in sys.modules])\nsys.exit(rc)")
+
+
+def _loaded(env: dict[str, str], *args: str) -> str:
+    """The watched modules a `ropelab ARGS` process had loaded when it finished."""
+    r = subprocess.run([sys.executable, "-c", PROBE, *args], env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r.stdout.strip().splitlines()[-1]
+
+
+def test_collect_and_report_load_no_torch_and_no_plugin_method(plugin, tmp_path):
+    """`ropelab collect` loads neither torch nor any plugin; `ropelab report` of a study with
+    a plugin method loads neither torch nor that method, only the registry entries (goal,
+    controller) the study ran, to describe them. A broken method plugin breaks neither."""
+    assert _loaded(plugin["env"], "collect", "--out", str(tmp_path / "d"), "--trajectories",
+                   "2", "--length", "2", "--test-trajectories", "1", "--workers", "1") \
+        == "LOADED []"
+    assert _loaded(plugin["env"], "report", str(plugin["study"])) == \
+        "LOADED ['ropelab_arc_goal', 'ropelab_nudge_controller']"

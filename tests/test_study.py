@@ -152,7 +152,7 @@ def test_bad_variants_are_one_clear_error(tmp_path, variants, message):
 
     cfg = resolve_profile("smoke", ["study.methods=[cfm]", f"study.variants={variants}"])
     with pytest.raises(UserError, match=message):
-        StudyPlan(cfg)
+        StudyPlan(cfg).stages
 
 
 # A scaling study on the smoke data set (6 trajectories x 3 actions = 18 transitions).

@@ -1,6 +1,6 @@
 """ropelab: learning to manipulate a rope from pixels with contrastive latent dynamics.
 
-The pipeline is sim -> collect -> train -> eval -> report; see DESIGN in the README.
+The pipeline is sim -> collect -> train -> eval -> report (docs/architecture.md).
 
 Importing ropelab registers the gymnasium environment `ropelab/Rope-v0` (as gymnasium's own
 environments are registered by importing gymnasium), so `import gymnasium, ropelab` is enough

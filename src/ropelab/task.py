@@ -62,9 +62,11 @@ def shaped_goals() -> list[str]:
     return [g for g in GOALS.names() if GOALS.get(g).obj is not None]
 
 
-def straight_goal_angles() -> dict[str, float]:
-    """name -> angle of the straight-rope goals."""
-    return {g: GOALS.get(g).angle_deg for g in GOALS.names()
+def straight_goal_angles(goals: Iterable[str] | None = None) -> dict[str, float]:
+    """name -> angle of the straight-rope goals among `goals` (default: every goal; only
+    the goals asked about are looked up, so no other plugin is imported)."""
+    goals = GOALS.names() if goals is None else [g for g in goals if g in GOALS]
+    return {g: GOALS.get(g).angle_deg for g in goals
             if GOALS.get(g).meta.get("angle_deg") is not None}
 
 

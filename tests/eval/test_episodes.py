@@ -67,3 +67,38 @@ def test_save_load_round_trip_and_tamper_check(tmp_path, small_episodes):
 def test_unknown_goal_is_a_user_error(tiny_dataset):
     with pytest.raises(UserError, match="unknown goal"):
         make_episode_set(tiny_dataset, EvalConfig(goals=("30",), episodes=1))
+
+
+# Digests of the tiny data set's episode lists, recorded before goals became a registry (same
+# lock, MuJoCo 4.0.1): the built-in goals keep their child_seed keys, so every existing
+# episode of every existing goal stays byte-identical.
+PINNED = {(("90", "0", "135", "45", "random"), 2): "489b8c4c1821ce17",
+          (("0", "random"), 3): "e84cafd317f47875"}
+PINNED_SEEDS = {"0": 476252562, "45": 3952790413, "90": 2579685521, "135": 3515168162,
+                "random": 2704398335}  # child_seed(0, 1, key, 0) of each goal's episode 0
+
+
+@pytest.mark.parametrize("goals, n", list(PINNED))
+def test_episode_lists_are_pinned(tiny_dataset, goals, n):
+    eset = make_episode_set(tiny_dataset, EvalConfig(goals=goals, episodes=n))
+    assert eset.digest == PINNED[goals, n]
+    for e in eset.episodes:
+        if e.index == 0:
+            assert e.seed == PINNED_SEEDS[e.goal]
+
+
+def test_a_new_goal_moves_no_existing_episode(tiny_dataset, monkeypatch):
+    """A registered shape gets a seed key of its own (hashed from its name): the episodes of
+    the other goals are those of a list without it."""
+    from ropelab.task import GOALS, goal_seed_key, straight_links
+
+    monkeypatch.setattr(GOALS, "_entries", dict(GOALS._entries))
+    GOALS.add("test_bent")(lambda n, s: straight_links(30.0, n, s) * [1.0, 0.5])
+    assert goal_seed_key("test_bent") >= 2**32  # never a built-in's key
+    with_it = make_episode_set(tiny_dataset, EvalConfig(goals=("90", "test_bent", "random"),
+                                                        episodes=2))
+    without = make_episode_set(tiny_dataset, EvalConfig(goals=("90", "random"), episodes=2))
+    kept = [e.to_json() for e in with_it.episodes if e.goal != "test_bent"]
+    assert kept == [e.to_json() for e in without.episodes]
+    bent = with_it.by_goal()["test_bent"]
+    assert len(bent) == 2 and bent[0].seed not in {e.seed for e in without.episodes}

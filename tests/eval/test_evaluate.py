@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from ropelab.config import Config, EvalConfig, PlanConfig
-from ropelab.eval.evaluate import evaluate, load_results
+from ropelab.eval.evaluate import evaluate
+from ropelab.eval.results import load_results
 from ropelab.eval.report import compare, write_comparison
 from ropelab.utils.errors import UserError
 

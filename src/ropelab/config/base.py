@@ -132,6 +132,13 @@ def default_method_config(name: str) -> MethodConfig:
     return method_config_class(name)(method=name)
 
 
+def known_method_config(name: str) -> MethodConfig | None:
+    """The default settings of `name` if its settings class is at hand (a built-in method, or
+    one registered in this process), else None: never imports a plugin."""
+    cls = _METHOD_CONFIGS.get(name)
+    return cls(method=name) if cls is not None else None
+
+
 # Every field of the single model section older run directories hold in config.yaml and in
 # their checkpoints' `model_config`, one dataclass for all methods. A section with all of
 # them is that format: it is read by keeping the fields of the method it names.

@@ -1,6 +1,6 @@
 """Parallel, resumable collection of random pick-and-drag trajectories (`ropelab collect`).
 
-Each trajectory (PAPER.md item 2, CFM's data collection): `world.reset(rng)` draws the DR
+Each trajectory (docs/paper.md §2, CFM's data collection): `world.reset(rng)` draws the DR
 parameters (when on) and a random initial shape, then T actions are drawn with
 `sim.actions.sample_actions` on the current image (picks on rope pixels) and executed; we keep
 o_0..o_T, a_0..a_{T-1}, the link positions and physics states, and the DR parameters.

@@ -23,7 +23,7 @@ from torch.utils.data import Dataset
 from ropelab.data.storage import SplitArrays, open_dataset
 from ropelab.utils.errors import UserError
 
-OBS_SIZE = 64  # models take 64x64 RGB observations (PAPER.md item 1)
+OBS_SIZE = 64  # models take 64x64 RGB observations (docs/paper.md §1)
 
 
 def collate_batched(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:

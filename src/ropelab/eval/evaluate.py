@@ -30,9 +30,10 @@ import numpy as np
 from ropelab.config import Config, config_hash, to_dict
 from ropelab.data import storage
 from ropelab.data.storage import MANIFEST
-from ropelab.eval import stats
+from ropelab.eval.results import (RESULTS_FORMAT, error_curves, load_summary,
+                                  summarize_records)
 from ropelab.eval.episodes import EpisodeSet, load_episodes, make_episode_set, save_episodes
-from ropelab.eval.figures import Curve, curves_by_goal
+from ropelab.eval.figures import curves_by_goal
 from ropelab.eval.rollout import rollout
 from ropelab.eval.tables import markdown_table
 from ropelab.plan.controllers import CONTROLLERS
@@ -43,7 +44,6 @@ from ropelab.train.rundir import check_run_simulator
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write, read_json, write_json
 
-RESULTS_FORMAT = "ropelab-results-v1"
 
 
 def _check_who(run: Path | None, controller: str | None) -> None:
@@ -82,35 +82,6 @@ def run_facts(run: Path) -> dict[str, Any]:
     return {"method": method, "checkpoint": path.stem, "trained_with_dr": dr,
             "data_dir": data_dir, "train_seed": run_info.get("seeds", {}).get("train"),
             "method_config": ckpt.get("model_config")}
-
-
-def summarize_records(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Per goal: final-error Summary fields plus mean IoU and XOR, in first-seen goal order."""
-    by_goal: dict[str, list[dict[str, Any]]] = {}
-    for r in records:
-        by_goal.setdefault(r["goal"], []).append(r)
-    out = {}
-    for goal, rs in by_goal.items():
-        s = stats.summarize([r["final_error"] for r in rs])
-        out[goal] = {**s.as_dict(), "start_mean": float(np.mean([r["errors"][0] for r in rs])),
-                     "iou_mean": float(np.mean([r["iou"] for r in rs])),
-                     "xor_mean": float(np.mean([r["xor"] for r in rs]))}
-    return out
-
-
-def error_curves(records: list[dict[str, Any]]) -> dict[str, Curve]:
-    """Per goal: (mean, low, high) of the geom error after each action 0..A."""
-    by_goal: dict[str, list[list[float]]] = {}
-    for r in records:
-        by_goal.setdefault(r["goal"], []).append(r["errors"])
-    curves = {}
-    for goal, rows in by_goal.items():
-        errs = np.asarray(rows)  # (n, A+1)
-        per_step = [stats.summarize(errs[:, t]) for t in range(errs.shape[1])]
-        mean = np.array([s.mean for s in per_step])
-        half = np.nan_to_num(np.array([s.ci95 for s in per_step]))
-        curves[goal] = (mean, mean - half, mean + half)
-    return curves
 
 
 def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
@@ -243,21 +214,3 @@ def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[
         f.write(f"# {label}\n\n{table}")
     curves_by_goal(error_curves(records), out / "curves.png",
                    title=f"{label}: geom error vs action (mean, 95% CI)")
-
-
-
-
-def load_summary(d: dict[str, Any]) -> stats.Summary:
-    """A Summary from its dict in results.json."""
-    return stats.Summary(**{k: d[k] for k in ("n", "mean", "se", "ci95", "low", "high")})
-
-
-def load_results(out: Path) -> dict[str, Any]:
-    """An evaluation's results.json; UserError if `out` has none."""
-    path = Path(out) / "results.json"
-    if not path.is_file():
-        raise UserError(f"{out} has no results.json: run `ropelab eval --out {out}` first")
-    d = read_json(path)
-    if d.get("format") != RESULTS_FORMAT:
-        raise UserError(f"{path} is not a {RESULTS_FORMAT} file")
-    return d

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ropelab.eval.evaluate import error_curves, load_results, load_summary
+from ropelab.eval.results import error_curves, load_results, load_summary
 from ropelab.eval.figures import curves_by_method, figure5_grid
 from ropelab.eval.stats import Summary, paired_difference
 from ropelab.eval.tables import goal_label, markdown_table, paired_table

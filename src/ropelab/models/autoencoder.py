@@ -1,6 +1,6 @@
 """Autoencoder baseline: a conv autoencoder trained jointly with a latent forward model.
 
-PAPER.md item 9 ("Autoencoder"); CFM's cfm/baselines/train_autoencoder.py is the reference
+docs/paper.md §9 ("Autoencoder"); CFM's cfm/baselines/train_autoencoder.py is the reference
 (read, not copied). Loss per transition (o_t, a_t, o_{t+1}):
     L = (mse(dec(z_t), o_t) + mse(dec(z_{t+1}), o_{t+1})) / 2
         + latent_loss_scale * mse(f(z_t, a_t), z_{t+1}),       z = enc(o)

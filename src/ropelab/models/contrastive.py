@@ -1,49 +1,19 @@
-"""Contrastive forward models (PAPER.md items 3-5): `ours` (ResNet encoder) and `cfm` (CFM's).
+"""Contrastive forward models (docs/paper.md §3-5): `ours` (ResNet encoder) and `cfm` (CFM's).
 
 An encoder g and a latent forward model f are trained jointly with InfoNCE: the prediction
-z_pred = f(g(o_t), a_t) must be nearer (in squared L2) to its own z_{t+1} = g(o_{t+1}) than to the
-batch's other latents. Negatives (`ContrastiveConfig.negatives`):
-- "current" (CFM's train_cfm.py): the current encodings z_t of the OTHER samples of the batch;
-  the sample's own z_t is excluded (it is not a wrong answer for a small action).
-- "next": the other samples' next encodings z_{t+1}.
-`own_negative` (beyond CFM, with "current"): the row's own z_t is a negative too, so the
-prediction must say that the drag moved the rope, however little. Why it might matter: near the
-goal the planner compares small drags of one rope, while in-batch negatives are other, random
-ropes, which a latent can tell apart without resolving small changes (docs/results.md, "Why
-the learned planners stall").
-`rotation_negatives` N (beyond CFM, transition batches): the positive frames o_{t+1} of the
-batch's first N rows are also encoded rotated about the image centre (the table's centre) by a
-random angle of 20°-160° either way, and these N latents are negatives for every row. Why: the
-diagnostics' angle sweep measured that ours's distance counts a straight rope at any angle as
-near a straight goal (docs/results.md, "Toward the goals"): in-batch negatives are other random
-ropes, and none of them is the same rope turned, which is exactly the difference the planner
-must resolve. A rotated frame keeps the rope's shape and moves only its direction, so it is a
-hard negative for "which way". The angles come from torch's global generator (checkpoints
-save and restore its state); the rotated latents are local, not gathered across ranks.
-Under DDP the candidates are gathered from every rank with gradients
-(`utils.distributed.gather_with_grad`), so batch 128 on each of W ranks still gives 128 W - 1
-negatives per row instead of silently shrinking to the local 127.
+z_pred = f(g(o_t), a_t) must be nearer (squared L2) to its own z_{t+1} = g(o_{t+1}) than to the
+candidates, the batch's other latents (`ContrastiveConfig.negatives`: their current encodings
+z_t as in CFM's train_cfm.py, the row's own z_t excluded, or their next ones). Under DDP the
+candidates are gathered from every rank with gradients, so each row keeps 128 W - 1 negatives.
 
-`encode_once` (ContrastiveConfig): the model reads "sequence" batches (obs (B, T+1, ...), action
-(B, T, 4)) and encodes every distinct frame once: B (T+1) encoder passes make B T transitions,
-instead of 2 B T passes for B T separate transitions. The `data_kind` property says "sequence"
-when encode_once is on; the trainer reads `model.data_kind` and `model.sequence_length()`
-(ContrastiveConfig.sequence_length) to pick its data set view. Here consecutive frames of a
-trajectory are in one batch, so the candidate set contains copies of a row's own frames: a
-candidate is dropped for a row when it is that row's own current frame or its positive frame
-(matched by frame identity, not by value), so that the positive never competes with itself.
-Rows therefore have B T - 2 or B T - 1 negatives.
-
-The start (`ContrastiveConfig.latent_norm`, a departure from the paper, on by default): at
-initialisation both encoders map every rope image to almost the same latent (median pairwise
-squared distance ~1e-6: the rope covers a few % of the pixels), so every score exp(-d^2) is ~1
-and the loss sits at ln(K+1); Adam then grows the spread at full speed until it overshoots, and
-the loss spikes (to ~1,000 for the ResNet) before, if at all, it learns. A LayerNorm without
-affine parameters on the encoder's output (each latent: zero mean, unit variance over its z_dim
-entries) fixes the latent scale whatever the upstream weights: measured on 3,000 transitions,
-`ours` left chance at step 13 instead of never within 92 steps (docs/training.md, which also
-lists the remedies that did not work: lr warm-up, a data-dependent scale). "none" is the
-paper's and CFM's exact encoder; "batch" (BatchNorm, no affine) also works but more slowly.
+Options beyond the paper, off by default (docs/training.md says why each exists and what it
+measured): `own_negative` (the row's own z_t is a negative too), `rotation_negatives` N (the
+first N positives, turned 20°-160° about the table centre, as hard negatives for "which
+way"), `encode_once` (sequence batches, each frame encoded once; a candidate that is the row's
+own current or positive frame is dropped by frame identity). `latent_norm` "layer" (on by
+default, not the paper's) fixes the latent scale with a LayerNorm without affine parameters:
+without it the loss sits at ln(K+1) and then spikes (docs/training.md, "The contrastive
+start").
 
 Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = squared L2 in latent.
 The loss is computed in float32 whatever the autocast: encoders end in a float32 linear layer,
@@ -164,7 +134,7 @@ class ContrastiveModel(WorldModel):
         mask = cand_frame[None, :] != (frame_next + own)[:, None]  # (rows, candidates)
         if not self.cfg.own_negative:
             mask &= cand_frame[None, :] != (frame_t + own)[:, None]
-        if z_rot is not None:  # never a row's positive: a negative for every row
+        if z_rot is not None:  # a negative for every row, local (not gathered across ranks)
             cand = torch.cat((cand, z_rot))
             mask = torch.cat((mask, mask.new_ones(mask.shape[0], z_rot.shape[0])), dim=1)
         loss, accuracy = info_nce_with_accuracy(z_pred, z_next, cand, mask)

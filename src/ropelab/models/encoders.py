@@ -101,7 +101,7 @@ class ResNetEncoder(nn.Module):
     --    flatten 256*2*2, linear to z                1024 -> z      --
     ====  ==========================================  =============  ============
 
-    Why this reading: the 1s (1x1 shortcuts, PAPER.md item 3) sit at positions 2, 7, 12, 17, a
+    Why this reading: the 1s (1x1 shortcuts, docs/paper.md §3) sit at positions 2, 7, 12, 17, a
     period of 5 = one DownBlock (3, 1, 3) + one BasicBlock (3, 3), after the 7x7 stem. A 1 right
     after a 3 is a DownBlock listing conv1 then its shortcut then conv2. The list has 18 entries,
     so after three (Down, Basic) pairs only "3, 1" remain: a last DownBlock with one strided 3x3

@@ -3,7 +3,7 @@ rope-weighted pixel error (the reconstruction baselines).
 
 InfoNCE with the paper's score h(z1, z2) = exp(-||z1 - z2||^2).
 
-PAPER.md item 5 (the paper's eq. 2 and 4, CFM's form): for a predicted next latent z_pred, its
+docs/paper.md §5 (the paper's eq. 2 and 4, CFM's form): for a predicted next latent z_pred, its
 positive z_pos and K negatives z_neg_k,
 
     L = -mean_b log [ h(z_pred, z_pos) / (h(z_pred, z_pos) + sum_k h(z_pred, z_neg_k)) ]

@@ -1,6 +1,6 @@
 """PlaNet baseline: a recurrent state-space model (RSSM) trained on sequences, planned one step.
 
-PAPER.md item 9 ("PlaNet"); Hafner et al., "Learning Latent Dynamics for Planning from Pixels"
+docs/paper.md §9 ("PlaNet"); Hafner et al., "Learning Latent Dynamics for Planning from Pixels"
 (ICML 2019) for the RSSM; CFM's cfm/baselines/train_planet.py and planet_models.py for how the
 CFM authors trained it on the rope data (read, not copied).
 

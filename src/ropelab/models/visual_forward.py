@@ -1,6 +1,6 @@
 """Visual forward model baseline: predict the next image from the image and the action.
 
-PAPER.md item 9 ("Visual Forward Model"); CFM's cfm/baselines/train_visual_forward.py and
+docs/paper.md §9 ("Visual Forward Model"); CFM's cfm/baselines/train_visual_forward.py and
 `PixelForwardModel` in cfm/models.py are the reference (read, not copied).
 
 Design choices and why:

@@ -1,4 +1,4 @@
-# The paper's settings (PAPER.md items 2, 6, 7, 8): meant for a GPU machine.
+# The paper's settings (docs/paper.md §2, §6, §7, §8): meant for a GPU machine.
 data:
   trajectories: 20000   # paper: 20,000 trajectories x 10 actions = 200k transitions
   length: 10

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ropelab.config import default_method_config, to_dict
+from ropelab.config.base import known_method_config, to_dict
 from ropelab.eval import stats
 from ropelab.eval.measures import QUANTITIES, Diagnostics
 from ropelab.eval.tables import goal_label, markdown_table, paired_table
@@ -70,7 +70,7 @@ class Table:
     @property
     def variants(self) -> dict[str, tuple[str, ...]]:
         """label -> overrides of the study's variants (not the scaling rows)."""
-        return {r.label: r.overrides for r in self.plan.rows if r.kind == "variant"}
+        return self.plan.variant_overrides()
 
     @cached_property
     def gaps(self) -> dict[str, dict[str, stats.NestedSummary]] | None:
@@ -105,8 +105,9 @@ def settings_line(label: str, row: Evaluations, variants: dict[str, tuple[str, .
     text = f"`{label}`: {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} " \
            f"({', '.join(map(str, seeds))})"
     config, method = row.results[0].get("method_config"), row.results[0].get("method")
-    if config and method:
-        defaults = to_dict(default_method_config(method))
+    defaults = known_method_config(method) if config and method else None
+    if defaults is not None:  # a plugin's defaults would need its code: results.json has all
+        defaults = to_dict(defaults)
         changed = [f"{k}={v}" for k, v in config.items() if k in defaults and defaults[k] != v]
         text += "; settings: " + (", ".join(changed) if changed else "the method's defaults")
     if label in variants:
@@ -208,7 +209,7 @@ def axis_table(rows: dict[str, Evaluations], goals: list[str]) -> str:
     """Per row and straight goal, where the final ropes point: the mean axis angle (circular,
     over doubled angles, since an axis has no head), its resultant length R (1 = every episode
     the same way, 0 = no preferred way) and the median elongation (`task.rope_axis`)."""
-    named = [g for g in goals if g in straight_goal_angles()]
+    named = list(straight_goal_angles(goals))
     lines = ["| row | " + " | ".join(f"{goal_label(g)} goal" for g in named) + " |",
              "|---|" + "---|" * len(named)]
     for label, row in rows.items():
@@ -226,7 +227,7 @@ def axis_table(rows: dict[str, Evaluations], goals: list[str]) -> str:
 
 def axis_section(t: Table) -> list[str]:
     """Where the final ropes point, for the methods, noop and the oracle."""
-    if not any(g in straight_goal_angles() for g in t.goals):
+    if not straight_goal_angles(t.goals):
         return []
     shown = {label: t.rows[label]
              for label in t.methods + [c for c in t.labels if c in ("noop", "oracle")]}

@@ -1,6 +1,6 @@
 """The rope scene as a `mujoco.MjSpec`: table, walls, 25 capsule links, light, top camera.
 
-Geometry and physics follow CFM's rope_dr.xml (PAPER.md appendix), re-derived from
+Geometry and physics follow CFM's rope_dr.xml (docs/paper.md, appendix), re-derived from
 `SimConfig`; every number below comes from the config or is a purely visual constant.
 CFM's `composite type="rope"` is not in current MuJoCo, so the chain is built body by body:
 link 0 carries a free joint, every later link hangs off its predecessor with two hinges (about

@@ -81,15 +81,13 @@ class Stage:
 
 
 class StudyPlan:
-    """The rows and stages of the study `cfg` (UserError for a bad variant or scaling size)."""
+    """The rows and stages of the study `cfg`. Resolving them (`rows`, `stages`) checks every
+    name and override (UserError for a bad one) and loads the methods' settings; the layout
+    facts (`conditions`, `controllers`, `variant_overrides`) read the config alone, so the
+    report needs no method's code."""
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg
-        for method in cfg.study.methods:  # an unknown name fails before any stage runs
-            cfg.method_config(method)
-        for name in cfg.study.controllers:
-            CONTROLLERS.get(name)
-        self.rows = self._rows()
 
     @property
     def conditions(self) -> tuple[str, ...]:
@@ -129,10 +127,19 @@ class StudyPlan:
         return Row(label, cfg.model.method, cfg, tuple(overrides), study.method_seeds(label),
                    kind)
 
-    def _rows(self) -> list[Row]:
+    def variant_overrides(self) -> dict[str, tuple[str, ...]]:
+        """label -> overrides of the study's variants (not the scaling rows)."""
+        return {label: tuple(o) for label, o in self.cfg.study.variants.items()}
+
+    @cached_property
+    def rows(self) -> list[Row]:
         """Scaling rows (smallest first, so an interrupted scaling study has its cheap sizes
         done), the methods, then the other variants."""
         study = self.cfg.study
+        for method in study.methods:  # an unknown name fails before any stage runs
+            self.cfg.method_config(method)
+        for name in study.controllers:
+            CONTROLLERS.get(name)
         scaling = [self._variant(label, o, "scaling")
                    for label, o in self.scaling_overrides().items()]
         variants = [self._variant(label, tuple(o), "variant")

@@ -46,6 +46,7 @@ class Study:
     def __init__(self, cfg: Config, out: Path, allow_sim_mismatch: bool = False) -> None:
         self.cfg = cfg
         self.plan = StudyPlan(cfg)
+        self.plan.stages  # resolves every row: a bad name fails before any stage runs
         self.out = Path(out)
         self.allow_sim_mismatch = allow_sim_mismatch
         self.records_path = self.out / "stages.json"
