@@ -104,3 +104,23 @@ def test_a_variant_that_repeats_a_training_is_not_estimated_again():
     assert "train/ours rot64/nodr" in stages and "eval/ours rot64 projected/nodr" in stages
     assert "train/ours rot64 projected/nodr" not in stages
     assert "train/ours cem h3/nodr" not in stages and "eval/ours cem h3/nodr" in stages
+
+
+def test_the_estimate_prices_exactly_the_plans_stages():
+    """Diagnose and latent-oracle stages included; a stage that reuses a run costs nothing;
+    the first diagnosis of a condition also pays the ranking check's simulations."""
+    cfg = resolve_profile("beyond", ["study.latent_oracle=true",
+                                     "study.controllers=[noop,oracle,oracle_sw]"])
+    plan = StudyPlan(cfg)
+    stages = estimate(plan, _calibration())
+    assert set(stages) == {s.name for s in plan.stages if not s.reuses}
+    assert "eval/ours latent_oracle/nodr" in stages and "eval/oracle_sw/nodr" in stages
+    assert stages["diagnose/ours/nodr"] > stages["diagnose/ours/nodr/seed1"]
+    assert stages["eval/oracle_sw/nodr"] > stages["eval/oracle/nodr"]  # it renders too
+
+
+def test_a_method_it_cannot_price_is_one_clear_error():
+    from ropelab.utils.errors import UserError
+
+    with pytest.raises(UserError, match="cannot price method 'mine'"):
+        _calibration().method_cost("mine")

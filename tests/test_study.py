@@ -134,11 +134,15 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     header = next(i for i, line in enumerate(lines)
                   if line.startswith("| method | random pairs ρ"))
     assert lines[header].endswith(
-        "| goal ρ | angle ρ | ⊥ rank | ⊥ rank, true | 15° / ⊥ | 15° / ⊥, true |")
+        "| goal ρ | angle ρ | ⊥ rank | ⊥ rank, true | 15° / ⊥ | 15° / ⊥, true | rank ρ | "
+        "rank ρ, true dyn. | regret | regret, true dyn. |")
     cfm_row = lines[header + 2].split("|")
-    assert cfm_row[1].strip() == "cfm" and all(float(c) >= -1 for c in cfm_row[-7:-1])
+    assert cfm_row[1].strip() == "cfm" and all(float(c) >= -1 for c in cfm_row[-11:-1])
     # the plan-only variant reuses cfm's seed-0 run, and so its diagnostics
-    assert len(list((seeded_study / "diagnostics" / "nodr").iterdir())) == 2
+    runs = [p for p in (seeded_study / "diagnostics" / "nodr").iterdir() if p.name != "ranking"]
+    assert len(runs) == 2
+    # one action-ranking simulation for the condition, shared by its runs
+    assert len(list((seeded_study / "diagnostics" / "nodr" / "ranking").glob("*.npz"))) == 1
 
 
 @pytest.mark.parametrize("variants, message", [
@@ -214,3 +218,33 @@ def test_diagnostics_vs_planning_ranks_runs_and_skips_plan_only_rows(tmp_path):
     assert "| one-step error / no-move | +1.00 |" in md
     few = {k: rows[k] for k in list(rows)[:4]}
     assert diagnostics_vs_planning(few, diagnostics, g, {}) == ""
+
+
+# The levers of the planning profile on the smoke budget: every trained row's latent oracle,
+# an image-cost oracle, a row on same-state branches and one on planner-collected data.
+LEVERS = ["study.methods=[cfm]", "study.controllers=[noop,oracle,oracle_sw]", "study.dr=false",
+          "eval.goals=[90,random]", "eval.workers=1", "data.workers=1", "eval.episodes=2",
+          "study.latent_oracle=true",
+          'study.variants={"cfm br": [model.method=cfm, data.trajectories=3, data.branches=2,'
+          ' model.branch_negatives=true], "cfm dagger": [model.method=cfm,'
+          ' data.planner=@cfm, data.planner_trajectories=3]}']
+
+
+def test_a_study_with_branches_planner_data_and_latent_oracles(tmp_path_factory):
+    study = _smoke_study(tmp_path_factory, "levers", LEVERS)
+    stages = json.loads((study / "stages.json").read_text())
+    assert {"collect/cfm br/nodr", "collect/cfm dagger/nodr", "eval/cfm latent_oracle/nodr",
+            "eval/cfm br latent_oracle/nodr", "eval/oracle_sw/nodr"} <= set(stages)
+    # the rows' own data sets: branches, and planner shards after cfm's run (its planner)
+    data = {n: study / stages[n]["path"] for n in ("collect/nodr", "collect/cfm br/nodr",
+                                                  "collect/cfm dagger/nodr")}
+    assert len(set(data.values())) == 3
+    manifest = json.loads((data["collect/cfm dagger/nodr"] / "manifest.json").read_text())
+    assert manifest["config"]["planner"]["method"] == "cfm"
+    # every row ran the condition's episodes
+    digests = {json.loads(p.read_text())["episodes_digest"]
+               for p in (study / "results" / "nodr").glob("*/results.json")}
+    assert len(digests) == 1
+    md = (study / "report.md").read_text()
+    assert "| cfm − cfm latent_oracle |" in md and "| oracle_sw |" in md
+    assert "| cfm br |" in md and "| cfm dagger |" in md

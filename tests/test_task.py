@@ -66,7 +66,8 @@ def test_rope_axis_of_the_straight_goals(goal):
 
     angle, elongation = rope_axis(named_goal(goal).links)
     # an axis angle is defined mod 180; 0.5 degrees covers the settled rope's small sag
-    assert min(abs(angle - straight_goal_angles()[goal]), 180 - abs(angle - straight_goal_angles()[goal])) < 0.5
+    want = straight_goal_angles()[goal]
+    assert min(abs(angle - want), 180 - abs(angle - want)) < 0.5
     assert elongation > 10  # straight: one singular value dominates
 
 

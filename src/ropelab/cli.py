@@ -65,6 +65,12 @@ CONFIG_FLAGS: dict[str, list[tuple[str, str, dict[str, Any]]]] = {
         ("--workers", "data.workers", {"type": _non_negative}),
         ("--seed", "data.seed", {"type": int}),
         ("--dr", "data.dr", SWITCH),
+        ("--branches", "data.branches", {"type": _positive(), "metavar": "B"}),
+        ("--branch-small", "data.branch_small", {"type": float, "metavar": "SHARE"}),
+        ("--planner", "data.planner", {"metavar": "RUN"}),
+        ("--planner-trajectories", "data.planner_trajectories",
+         {"type": _non_negative, "metavar": "N"}),
+        ("--planner-epsilon", "data.planner_epsilon", {"type": float, "metavar": "SHARE"}),
     ],
     "train": [
         ("--method", "model.method", {}),
@@ -136,7 +142,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Collect N training trajectories of T random pick-and-drag "
                        "actions (plus a held-out test split) from randomized initial rope shapes, "
                        "in parallel worker processes, as .npy shards. Same seed, same bytes, "
-                       "whatever the worker count.")
+                       "whatever the worker count. --branches B also simulates B-1 other drags "
+                       "from every state; --planner RUN drives the last --planner-trajectories "
+                       "training trajectories with that run's planner toward training goals.")
     p.add_argument("--out", required=True, type=Path, help="data set directory to create")
     _config_flags(p, "collect", resume="continue an interrupted collection")
 
@@ -201,11 +209,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     default, docs = DiagnoseOptions(), field_docs(DiagnoseOptions)  # the defaults live there
     for flag, kind in (("probe_frames", _positive()), ("test_frames", _positive()),
-                       ("pairs", _positive()), ("seed", int)):
+                       ("pairs", _positive()), ("seed", int), ("ranking_states", _positive()),
+                       ("ranking_candidates", _positive())):
         p.add_argument(f"--{flag.replace('_', '-')}", type=kind, default=getattr(default, flag),
                        help=f"{docs[flag]} (default {getattr(default, flag)})")
     p.add_argument("--device", choices=["auto", "cpu", "cuda"], default=default.device,
                    help=docs["device"])
+    p.add_argument("--ranking-cache", type=Path, metavar="DIR",
+                   help="where the action-ranking check keeps its simulated candidates, to "
+                   "share them between runs of one data set (default: --out)")
     _sim_mismatch_flag(p)
 
     p = sub.add_parser("plan", help="plan one episode toward a goal and draw it",
@@ -303,7 +315,8 @@ def _diagnose(args: argparse.Namespace) -> None:
     options = DiagnoseOptions(**{f.name: getattr(args, f.name)
                                  for f in dataclasses.fields(DiagnoseOptions)})
     print(stages.run_diagnose(args.run, args.data, args.out, options,
-                              allow_sim_mismatch=args.allow_sim_mismatch))
+                              allow_sim_mismatch=args.allow_sim_mismatch,
+                              cache_dir=args.ranking_cache))
 
 
 def _plan(args: argparse.Namespace) -> None:

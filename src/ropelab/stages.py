@@ -16,7 +16,12 @@ from ropelab.utils.errors import UserError
 
 
 def run_collect(cfg: Config, out: Path, resume: bool = False) -> Path:
-    """Collect a data set into `out` (see ropelab.data.collect)."""
+    """Collect a data set into `out` (see ropelab.data.collect); with `data.planner`, part of
+    the training split driven by that run's planner (ropelab.plan.collect)."""
+    if cfg.data.planner:
+        from ropelab.plan.collect import collect_with_planner
+
+        return collect_with_planner(cfg, Path(out), resume=resume)
     from ropelab.data.collect import collect
 
     return collect(cfg, Path(out), resume=resume)
@@ -96,13 +101,14 @@ def run_eval(cfg: Config, data: Path, out: Path, run: Path | None = None,
 
 
 def run_diagnose(run: Path, data: Path, out: Path, options=None,
-                 allow_sim_mismatch: bool = False) -> Path:
+                 allow_sim_mismatch: bool = False, cache_dir: Path | None = None) -> Path:
     """Representation diagnostics of a trained run on `data` (no planner); returns `out`.
-    `options`: an eval.diagnostics.DiagnoseOptions (its defaults when None)."""
+    `options`: an eval.measures.DiagnoseOptions (its defaults when None); `cache_dir`: where
+    the action-ranking check's simulations are shared (default `out`)."""
     from ropelab.eval.diagnostics import diagnose
 
     return diagnose(Path(run), Path(data), Path(out), options,
-                    allow_sim_mismatch=allow_sim_mismatch)
+                    allow_sim_mismatch=allow_sim_mismatch, cache_dir=cache_dir)
 
 
 def run_plan(cfg: Config, run: Path, goal: str, start: str, out: Path,

@@ -4,9 +4,10 @@ These facts sit below `sim`, `plan` and `eval` and need only numpy, so the simul
 planner and the evaluation read one definition (and the models and configs can import it
 without loading MuJoCo).
 
-- Geom error (docs/paper.md, "Evaluation"; CFM's rope evaluation) is the sum over links of the distance between a
-  rope's link and the goal's link with the same index, taking the smaller of the two orderings,
-  because a straight goal rope read from either end is the same shape (CFM compares both).
+- Geom error (docs/paper.md, "Evaluation"; CFM's rope evaluation) is the sum over links of
+  the distance between a rope's link and the goal's link with the same index, taking the
+  smaller of the two orderings, because a straight goal rope read from either end is the same
+  shape (CFM compares both).
 - IoU and XOR compare the rope masks of two images (`rope_mask`: CFM's rule, all three
   channels above 150; `ropelab.sim.actions` explains how rendering keeps the rule valid under
   domain randomization).
@@ -114,7 +115,7 @@ def rope_axis(links: np.ndarray) -> tuple[float, float]:
     """(angle in degrees in [0, 180), elongation) of a rope's principal axis.
 
     Why: the geom error mixes orientation, straightness and position; this separates "laid
-    straight, but which way?". The angle uses the goals' convention (`GOAL_ANGLES_DEG`: the
+    straight, but which way?". The angle uses the goals' convention (`straight_goal_angles`: the
     world x axis is 0 degrees, counter-clockwise); the elongation is the ratio of the two
     singular values of the centred link positions, about 20+ for a straight rope of 25 links
     and 1-4 for a crumpled one.
@@ -135,3 +136,81 @@ def mask_iou(image_a: np.ndarray, image_b: np.ndarray) -> float:
 def mask_xor(image_a: np.ndarray, image_b: np.ndarray) -> int:
     """Number of pixels in exactly one of the two rope masks."""
     return int(np.logical_xor(rope_mask(image_a), rope_mask(image_b)).sum())
+
+
+# ---- image costs: how near a rope image is to a goal image, from the pixels alone -----------
+# A planner that sees only images needs a cost between two images; the true dynamics with
+# each cost give its ceiling (the `oracle_<cost>` controllers) and the diagnostics' ranking
+# check measures how each ranks drags (docs/evaluation.md, "Image costs"). Every cost maps
+# K candidate images (K, H, W, 3) uint8 and one goal image (H, W, 3) to (K,) float64, smaller
+# is nearer. A rope is a thin curve: a per-pixel cost is flat once the rope does not overlap
+# the goal, so the costs that stay informative far from the goal compare the rope pixels as
+# point sets (blurred masks, and best the sliced Wasserstein distance).
+IMAGE_COSTS: Registry[Callable[[np.ndarray, np.ndarray], np.ndarray]] = Registry(
+    "image cost", "ropelab.image_costs")
+SW_DIRECTIONS = 16  # sliced Wasserstein: projection directions pi k / P, k < P
+SW_QUANTILES = 32  # ... and quantile levels (j + 0.5) / Q per direction
+
+
+def _masks(images: np.ndarray) -> np.ndarray:
+    """float64 (K, H, W) rope masks of (K, H, W, 3) images."""
+    return rope_mask(images).astype(np.float64)
+
+
+def _pixel_uv(size: int) -> np.ndarray:
+    """(size * size, 2) normalised (u, v) of the pixel centres, row-major (ropelab.sim)."""
+    c = (2 * np.arange(size) + 1) / size - 1.0
+    u, v = np.meshgrid(c, c)
+    return np.stack([u.ravel(), v.ravel()], axis=1)
+
+
+def sliced_quantiles(images: np.ndarray, directions: int = SW_DIRECTIONS,
+                     quantiles: int = SW_QUANTILES) -> np.ndarray:
+    """(K, P Q) float64 descriptor φ with ||φ(a) − φ(b)||² = SW₂²(a, b), the sliced
+    Wasserstein-2 distance between the rope-mask pixels of two images as uniform point sets:
+    per direction θ_k = π k / P, the Q quantiles (levels (j + ½) / Q, the empirical quantile
+    function) of the rope pixels' projections u cos θ + v sin θ (normalised image units),
+    divided by √(P Q). An image without rope pixels is the point mass at the centre (zeros).
+    A rope covers a few hundred pixels, so sorting them per image is cheap."""
+    images = np.asarray(images)
+    uv = _pixel_uv(images.shape[-2])
+    theta = np.pi * np.arange(directions) / directions
+    axes = np.stack([np.cos(theta), np.sin(theta)])  # (2, P)
+    levels = (np.arange(quantiles) + 0.5) / quantiles
+    masks = rope_mask(images).reshape(len(images), -1)
+    phi = np.zeros((len(images), quantiles, directions))
+    for k, mask in enumerate(masks):
+        points = uv[mask]
+        if len(points):
+            projected = np.sort(points @ axes, axis=0)  # (n, P)
+            phi[k] = projected[np.ceil(levels * len(points)).astype(int) - 1]
+    return phi.transpose(0, 2, 1).reshape(len(images), -1) / np.sqrt(directions * quantiles)
+
+
+def blurred_masks(images: np.ndarray, sigma_px: float) -> np.ndarray:
+    """(K, H W) rope masks blurred by a Gaussian of `sigma_px` (zero outside the image)."""
+    masks = _masks(np.asarray(images))
+    i = np.arange(masks.shape[-1])
+    g = np.exp(-(i[:, None] - i[None, :]) ** 2 / (2 * sigma_px ** 2))
+    g /= np.sqrt(2 * np.pi) * sigma_px
+    return (g @ masks @ g.T).reshape(len(masks), -1)
+
+
+def add_descriptor_cost(name: str, phi: Callable[[np.ndarray], np.ndarray]) -> None:
+    """Register the image cost ||φ(candidate) − φ(goal)||² of a per-image descriptor φ
+    ((K, H, W, 3) uint8 -> (K, D)); the entry keeps φ as `descriptor` (a Euclidean cost, so a
+    latent distance can be trained to regress it: ContrastiveConfig.metric_weight)."""
+    def cost(images: np.ndarray, goal_image: np.ndarray) -> np.ndarray:
+        a, b = phi(np.asarray(images)), phi(np.asarray(goal_image)[None])
+        return ((a - b) ** 2).sum(axis=1)
+
+    IMAGE_COSTS.add(name, descriptor=phi)(cost)
+
+
+add_descriptor_cost("sw", sliced_quantiles)
+add_descriptor_cost("blur4", lambda images: blurred_masks(images, 4.0))
+add_descriptor_cost("blur8", lambda images: blurred_masks(images, 8.0))
+add_descriptor_cost("pixel", lambda images: images.reshape(len(images), -1).astype(np.float64))
+IMAGE_COSTS.add("xor", descriptor=None)(  # not Euclidean: no descriptor
+    lambda images, goal: (rope_mask(np.asarray(images)) != rope_mask(goal)[None])
+    .reshape(len(images), -1).sum(axis=1).astype(np.float64))

@@ -126,3 +126,52 @@ def test_oracle_cem_rejects_more_elites_than_candidates():
 
     with pytest.raises(UserError, match="cem_elites"):
         OracleController(4, horizon=3, cem_iterations=2, cem_elites=10)
+
+
+def test_image_cost_oracles_and_the_latent_oracle_plan(small_episodes, untrained_run):
+    """True dynamics with a cost: the sw oracle beats doing nothing toward its goals, and the
+    latent oracle (an untrained model's cost) draws the oracle's own first candidates."""
+    from ropelab.config import EvalConfig, PlanConfig
+    from ropelab.plan.controllers import build_controller
+
+    plan, ev = PlanConfig(candidates=8), EvalConfig(oracle_candidates=K)
+    world = RopeWorld(small_episodes.sim)
+    try:
+        sw = [run_episode(build_controller("oracle_sw", plan, ev), world, ep, ACTIONS)
+              for ep in small_episodes.episodes]
+        noop = [run_episode(NoopController(), world, ep, ACTIONS) for ep in small_episodes.episodes]
+        latent = build_controller("latent_oracle", plan, ev, run=untrained_run)
+        oracle = OracleController(K)
+        episode = small_episodes.episodes[0]
+        first_latent = run_episode(latent, world, episode, 1)["actions"][0]
+        first_oracle = run_episode(oracle, world, episode, 1)["actions"][0]
+    finally:
+        world.close()
+    assert np.mean([r["final_error"] for r in sw]) < np.mean([r["final_error"] for r in noop])
+    from ropelab.plan.samplers import sample_candidates
+    from ropelab.utils.seeding import make_rng
+
+    offered = sample_candidates(episode_image(small_episodes, world_for=episode), make_rng(
+        episode.seed), K)
+    for chosen in (first_latent, first_oracle):  # both chose among the same K candidates
+        assert np.any(np.all(np.isclose(offered, np.asarray(chosen, np.float32)), axis=1))
+
+
+def episode_image(eset, world_for):
+    """The start frame of an episode, rendered in its world."""
+    world = RopeWorld(eset.sim)
+    try:
+        world.apply_dr(world_for.dr)
+        world.set_state(world_for.start_state)
+        return world.render()
+    finally:
+        world.close()
+
+
+def test_the_latent_oracle_needs_a_run():
+    from ropelab.config import EvalConfig, PlanConfig
+    from ropelab.plan.controllers import build_controller
+    from ropelab.utils.errors import UserError
+
+    with pytest.raises(UserError, match="trained model"):
+        build_controller("latent_oracle", PlanConfig(), EvalConfig())

@@ -159,3 +159,22 @@ def test_plan_before_goal_is_an_error(images):
     start, _ = images
     with pytest.raises(RuntimeError, match="set_goal"):
         planner_for("ours").act(start, make_rng(0))
+
+
+def test_the_noop_candidate_is_chosen_only_when_no_drag_is_predicted_to_help(images):
+    """With plan.noop_candidate the planner stays put exactly when the best candidate's
+    predicted cost is not below the current image's own; otherwise it is the paper's."""
+    start, goal_image = images
+    plain, with_noop = planner_for("ours"), planner_for("ours", noop_candidate=True)
+    for planner in (plain, with_noop):
+        planner.set_goal(goal_image)
+    at_goal = planner_for("ours", noop_candidate=True)
+    at_goal.set_goal(start)  # the goal is the current image: distance 0, no drag beats it
+    np.testing.assert_array_equal(at_goal.act(start, make_rng(7)), np.zeros(4, np.float32))
+    assert at_goal.last_search["chosen_drag"] == 0.0
+    a, b = plain.act(start, make_rng(7)), with_noop.act(start, make_rng(7))
+    now, chosen = with_noop.last_search["distance_now"], plain.last_search["distance_chosen"]
+    if chosen < now:
+        np.testing.assert_array_equal(a, b)  # a drag is predicted to help: the same drag
+    else:
+        np.testing.assert_array_equal(b, np.zeros(4, np.float32))

@@ -85,7 +85,7 @@ def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
             raise UserError(f"override {item!r}: expected section.field=value")
         key, text = item.split("=", 1)
         section, name = key.split(".", 1)
-        value = yaml.safe_load(text) if text else text
+        value = _value(text)
         if section == "model":
             model[name] = value
         elif section == "models":
@@ -106,6 +106,15 @@ def apply_overrides(cfg: Config, overrides: list[str]) -> Config:
         data["model"].update({n: v for m, n, v in per_method if m == method})
     data["model"].update(model)
     return config_from_dict(data)
+
+
+def _value(text: str) -> Any:
+    """An override's value as YAML reads it (`3`, `true`, `[90, 0]`); text that is no YAML
+    value (e.g. `@ours`) stays a string, for the field's type check to judge."""
+    try:
+        return yaml.safe_load(text) if text else text
+    except yaml.YAMLError:
+        return text
 
 
 def save_config(cfg: Any, path: str | Path) -> None:

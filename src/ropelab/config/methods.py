@@ -28,6 +28,17 @@ class ContrastiveConfig(MethodConfig):
     rotation_negatives: int = key_neutral(0)  # rotated o_{t+1} of the first N rows as negatives
     encode_once: bool = False  # encode each distinct frame once (reads sequence batches)
     sequence_length: int = 10  # window length T that encode_once reads
+    # Beyond the paper, off by default (docs/training.md): latent distances of frame pairs
+    # regress the image cost `metric_cost` (from the images alone) with this weight
+    metric_weight: float = key_neutral(0.0)
+    metric_cost: str = key_neutral("sw")  # an image cost with a descriptor (task.IMAGE_COSTS)
+    # weight of ||f(z_t, a_t) - z_{t+1}||^2 (the target's gradient stopped): the planner
+    # scores predictions by their distance, so in a shaped metric the prediction's own
+    # error is what it pays for
+    prediction_weight: float = key_neutral(0.0)
+    # same-state drags (data collected with --branches) as transitions, the other branches'
+    # next frames as negatives of a row
+    branch_negatives: bool = key_neutral(False)
 
 
 @register_method_config("visual_forward", builtin=True)

@@ -86,6 +86,15 @@ class DataConfig:
     workers: int = 0  # worker processes; 0 means all cores
     seed: int = 0  # base seed; shard i of split s uses child_seed(seed, s, i)
     dr: bool = False  # domain randomization (see RandomizationConfig)
+    # Same-state counterfactuals (data/collect.py): from every o_t with t < T, B - 1 drags
+    # besides a_t, each from the restored state, stored as branch_*.npy (not in the paper)
+    branches: int = key_neutral(1)  # B: drags simulated from each state (a_t, B-1 others); 1 = none
+    branch_small: float = key_neutral(0.5)  # share of the B-1 drags made small (just above a no-op)
+    # Planner-driven data (plan/collect.py): a trained run's MPC drives the last
+    # planner_trajectories training trajectories toward goals drawn like training states
+    planner: str = key_neutral("")  # run directory whose planner drives them; "" = random data
+    planner_trajectories: int = key_neutral(0)  # N: the last N train trajectories, whole shards
+    planner_epsilon: float = key_neutral(0.2)  # share of random drags in planner-driven ones
 
 
 DEFAULT_METHOD = "ours"  # the paper's method
@@ -126,6 +135,9 @@ class PlanConfig:
     actions: int = 20  # actions per episode (paper: 20)
     precision: str = "auto"  # auto | fp32 | bf16 autocast for planning (bf16: ~4x on this CPU)
     project_predictions: bool = key_neutral(False)  # predictions onto the encoder's set (not paper)
+    # also offer "do nothing": when no candidate's predicted cost beats the current image's
+    # (its outcome is known without a model), execute the zero action (VCD's no-op candidate)
+    noop_candidate: bool = key_neutral(False)
 
 
 @dataclass
@@ -173,6 +185,10 @@ class StudyConfig:
     # data.length and at most the data set's size.
     scaling: tuple[int, ...] = ()
     scaling_methods: tuple[str, ...] = ()  # the methods of the scaling rows; () = all methods
+    # also evaluate every trained row with the latent_oracle controller (the true simulator's
+    # next frames scored by the row's own distance: the ceiling of its cost), as the row
+    # "LABEL latent_oracle", on the oracle's episodes with the oracle's K
+    latent_oracle: bool = key_neutral(False)
 
     def method_seeds(self, method: str) -> tuple[int, ...]:
         """The training seeds `method` runs with in the study."""

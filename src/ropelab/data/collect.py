@@ -5,6 +5,22 @@ parameters (when on) and a random initial shape, then T actions are drawn with
 `sim.actions.sample_actions` on the current image (picks on rope pixels) and executed; we keep
 o_0..o_T, a_0..a_{T-1}, the link positions and physics states, and the DR parameters.
 
+Counterfactual branches (`data.branches` B > 1): from every o_t with t < T the world also
+runs B - 1 other drags, each from the restored state (`RopeWorld.set_state` is exact), and
+keeps the frame, links and state after each; then it restores o_t and goes on with a_t. The
+branch drags come from the same sampler on o_t, but from a stream of their own
+(`make_rng(trajectory seed, BRANCH_STREAM)`), so the main trajectory is byte for byte the
+one a collection without branches makes. A share `data.branch_small` of them is small
+(`draw_branch_actions`): near a goal the planner chooses among small drags, which random
+data rarely shows from the same state. The branch states are kept too (11% of the branch
+frames' bytes): any branch can be replayed, re-rendered or checked without the simulator's
+history.
+
+Who chooses the drags: random sampling, or a `Policy` (the hook planner-driven data plugs
+into, ropelab.plan.collect: this layer imports no planner). A `PolicySpec` is picklable; each
+worker turns it into its policy once, for the shards `storage.planner_driven` names; every
+other shard is the random shard it always was.
+
 Determinism: shard `i` of split `s` is a pure function of (config, `child_seed(seed, s, i)`);
 trajectory `j` of the shard uses `child_seed(shard_seed, j)`. A worker keeps one RopeWorld
 (one renderer) for all its shards; `reset` restores everything a trajectory depends on. So
@@ -24,8 +40,10 @@ import queue
 import shutil
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -33,9 +51,56 @@ from ropelab.config import Config, DataConfig, RandomizationConfig, SimConfig, f
 from ropelab.data import storage
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json
-from ropelab.utils.seeding import child_seed
+from ropelab.utils.seeding import child_seed, make_rng
 
 _POLL_S = 0.2  # how often the parent wakes up to move the progress bar
+# Streams beside a trajectory's own rng (default_rng(trajectory seed)), each
+# make_rng(trajectory seed, key): the branch drags, and a planner-driven trajectory's goal
+BRANCH_STREAM, GOAL_STREAM = 1, 2
+# A small branch drag keeps its direction and gets a length in [lo, lo + SMALL_DRAG_BAND]
+# action units, lo = drag_tolerance_m / drag_scale_m (1/3 by default): the drag stops within
+# the tolerance of its target, so a shorter displacement applies no force at all and every
+# such branch would show the same settled frame. 0.3 units (2.25 cm by default) is the range
+# of drags that move the rope a little: what the planner picks between next to a goal.
+SMALL_DRAG_BAND = 0.3
+
+
+@dataclass
+class TrajectoryGoal:
+    """The goal a policy drives one trajectory toward (recorded in a planner-driven shard)."""
+
+    kind: str  # "state" (a random rollout's final state) or "straight"
+    angle_deg: float | None  # a straight goal's angle (image right, counter-clockwise)
+    image: np.ndarray  # uint8 (H, W, 3), rendered in the trajectory's world
+    links: np.ndarray  # (n_links, 2) metres
+    state: np.ndarray  # float64 physics state
+
+
+class Policy(Protocol):
+    """Chooses the drags of a trajectory instead of random sampling."""
+
+    def begin(self, world: Any, seed: int) -> TrajectoryGoal:
+        """Start trajectory `seed` (just reset in `world`): its goal. It may use the world;
+        the collection restores the trajectory's DR parameters and start state afterwards."""
+
+    def choose(self, image: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, bool]:
+        """The (4,) float32 drag for `image` with the trajectory's rng, and whether the
+        policy's planner chose it (False: a random drag)."""
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A policy as something a spawned worker can rebuild: `build(*args)` (a module-level
+    function, so that it pickles by name) makes it, once per worker. `record` (plain JSON)
+    identifies it: the manifest's `config.planner`, part of `config_id`."""
+
+    build: Callable[..., Policy]
+    args: tuple = ()
+    record: dict[str, Any] = field(default_factory=dict)
+
+    def make(self) -> Policy:
+        """A fresh policy (loads whatever it needs, e.g. a model)."""
+        return self.build(*self.args)
 
 
 def n_test_trajectories(data: DataConfig) -> int:
@@ -64,25 +129,69 @@ def make_world(sim: SimConfig, randomization: RandomizationConfig | None):
     return RopeWorld(sim, randomization=randomization)
 
 
+def draw_branch_actions(image: np.ndarray, rng: np.random.Generator, k: int,
+                        small_share: float, sim: SimConfig) -> np.ndarray:
+    """(k, 4) float32 branch drags on `image`: `sample_actions`, then each one with
+    probability `small_share` made small (its (dx, dy) rescaled to a length in the band of
+    SMALL_DRAG_BAND above the shortest drag that moves the rope). Draws the same numbers
+    whatever the share, so `rng` advances alike."""
+    from ropelab.sim.actions import sample_actions
+
+    actions = sample_actions(image, rng, k)
+    small = rng.uniform(size=k) < small_share
+    shortest = sim.drag_tolerance_m / sim.drag_scale_m
+    length = shortest + SMALL_DRAG_BAND * rng.uniform(size=k)
+    disp = actions[:, 2:].astype(np.float64)
+    norm = np.maximum(np.linalg.norm(disp, axis=1), 1e-12)
+    scaled = disp * (length / norm)[:, None]
+    actions[:, 2:] = np.where(small[:, None], np.clip(scaled, -1.0, 1.0), disp)
+    return actions
+
+
+def simulate_branches(world: Any, state: np.ndarray, actions: np.ndarray, size: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each drag of `actions` (k, 4) from `state`: the frames uint8 (k, size, size, 3), links
+    (k, n_links, 2) and physics states (k, S) after it; `world` is left at `state`."""
+    obs, links, states = [], [], []
+    for action in actions:
+        world.set_state(state)
+        world.step(action)
+        obs.append(world.render(size))
+        links.append(world.links())
+        states.append(world.get_state())
+    world.set_state(state)
+    return np.stack(obs), np.stack(links), np.stack(states)
+
+
 def collect_shard(world: Any, sim: SimConfig, length: int, n: int, seed: int,
-                  progress: Any = None) -> tuple[dict[str, np.ndarray], list | None, list[int]]:
-    """The arrays, DR list and trajectory seeds of one shard (pure in `seed`).
+                  progress: Any = None, branches: int = 1, branch_small: float = 0.5,
+                  policy: Policy | None = None
+                  ) -> tuple[dict[str, np.ndarray], list | None, list[int], list | None]:
+    """The arrays, DR list, trajectory seeds and goals (a policy's, else None) of one shard
+    (pure in `seed`).
 
     progress: a callable told `length` after each trajectory (the progress bar), or None.
+    branches: B, drags simulated from each o_t (t < T): a_t and B - 1 counterfactual ones
+    (storage.BRANCH_ARRAYS). policy: who chooses a_t (None: random sampling); with one the
+    arrays include storage.PLANNER_ARRAYS.
     """
     from ropelab.sim.actions import sample_actions
 
-    H = sim.image_size
+    H, b = sim.image_size, branches - 1
     obs = np.empty((n, length + 1, H, H, 3), np.uint8)
     actions = np.empty((n, length, 4), np.float32)
     links = np.empty((n, length + 1, sim.n_links, 2), np.float32)
     states: np.ndarray | None = None
-    dr, seeds = [], []
+    extra: dict[str, np.ndarray] = {}  # branch and planner arrays, made on first use
+    dr, seeds, goals = [], [], []
     for j in range(n):
         seeds.append(child_seed(seed, j))
         rng = np.random.default_rng(seeds[-1])
         world.reset(rng)
         dr.append(world.dr_params())
+        if policy is not None:
+            goals.append(_begin(world, policy, seeds[-1], n, extra, j))
+        branch_rng = make_rng(seeds[-1], BRANCH_STREAM) if b else None
         for t in range(length + 1):
             if t:
                 world.step(actions[j, t - 1])
@@ -93,28 +202,72 @@ def collect_shard(world: Any, sim: SimConfig, length: int, n: int, seed: int,
                 states = np.empty((n, length + 1, state.size), np.float64)
             states[j, t] = state
             if t < length:
-                actions[j, t] = sample_actions(obs[j, t], rng, 1)[0]
+                if policy is None:
+                    actions[j, t] = sample_actions(obs[j, t], rng, 1)[0]
+                else:
+                    actions[j, t], planned = policy.choose(obs[j, t], rng)
+                    _put(extra, "planned", (n, length), j, planned, t)
+            if t < length and b:
+                drags = draw_branch_actions(obs[j, t], branch_rng, b, branch_small, sim)
+                frames, after, ends = simulate_branches(world, state, drags, H)
+                for name, value in (("branch_obs", frames), ("branch_actions", drags),
+                                    ("branch_links", after), ("branch_states", ends)):
+                    _put(extra, name, (n, length), j, value, t)
         if progress is not None:
             progress(length)
-    arrays = {"obs": obs, "actions": actions, "links": links, "states": states}
-    return arrays, (None if all(d is None for d in dr) else dr), seeds
+    arrays = {"obs": obs, "actions": actions, "links": links, "states": states, **extra}
+    return arrays, (None if all(d is None for d in dr) else dr), seeds, \
+        (goals if policy is not None else None)
+
+
+def _put(extra: dict[str, np.ndarray], name: str, lead: tuple[int, ...], j: int,
+         value: Any, t: int | None = None) -> None:
+    """extra[name][j] (or [j, t]) = value, allocating extra[name] (`lead` + value's shape)."""
+    value = np.asarray(value)
+    if name not in extra:
+        extra[name] = np.empty((*lead, *value.shape), storage.DTYPES[name])
+    extra[name][j if t is None else (j, t)] = value
+
+
+def _begin(world: Any, policy: Policy, seed: int, n: int, extra: dict[str, np.ndarray],
+           j: int) -> dict[str, Any]:
+    """Start trajectory j under `policy`: record its goal, then put the world back at the
+    start state (and DR parameters) `reset` made; the goals.json row."""
+    start, params = world.get_state(), world.dr_params()
+    goal = policy.begin(world, seed)
+    world.apply_dr(params)
+    world.set_state(start)
+    for name, value in (("goal_obs", goal.image), ("goal_links", goal.links),
+                        ("goal_states", goal.state)):
+        _put(extra, name, (n,), j, value)
+    return {"kind": goal.kind, "angle_deg": goal.angle_deg}
 
 
 def produce_shard(world: Any, cfg_dict: dict[str, Any], root: Path, task: tuple[str, int, int],
-                  progress: Any = None) -> dict[str, Any]:
-    """Collect, write, verify and rename one shard; its manifest entry."""
+                  progress: Any = None, get_policy: Callable[[], Policy] | None = None
+                  ) -> dict[str, Any]:
+    """Collect, write, verify and rename one shard; its manifest entry.
+
+    get_policy: gives the policy of a planner-driven shard (`storage.planner_driven`),
+    called only for one; None where the collection has none.
+    """
     split, index, n = task
     sim = from_dict(SimConfig, cfg_dict["sim"])
-    data = cfg_dict["data"]
-    seed = shard_seed(data["seed"], split, index)
+    data = from_dict(DataConfig, cfg_dict["data"])
+    seed = shard_seed(data.seed, split, index)
+    driven = storage.planner_driven(cfg_dict["data"], split, index)
     name = storage.shard_name(index)
     tmp = storage.make_temp_shard(root / split, name)
     try:
-        arrays, dr, seeds = collect_shard(world, sim, data["length"], n, seed, progress)
+        arrays, dr, seeds, goals = collect_shard(
+            world, sim, data.length, n, seed, progress, data.branches, data.branch_small,
+            get_policy() if driven else None)
         entry = {"name": name, "index": index, "seed": seed, "trajectories": n,
                  "trajectory_seeds": seeds, "config_id": storage.config_id(cfg_dict),
                  "state_size": int(arrays["states"].shape[-1])}
-        return storage.write_shard(tmp, root / split / name, arrays, dr, entry)
+        if driven:
+            entry["policy"] = storage.PLANNER_POLICY
+        return storage.write_shard(tmp, root / split / name, arrays, dr, entry, goals)
     except BaseException:  # an exception (not a kill): leave no temporary directory behind
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -124,29 +277,64 @@ def produce_shard(world: Any, cfg_dict: dict[str, Any], root: Path, task: tuple[
 _worker: dict[str, Any] = {}
 
 
-def _init_worker(cfg_dict: dict[str, Any], root: str, progress_queue: Any) -> None:
+def _init_worker(cfg_dict: dict[str, Any], root: str, progress_queue: Any,
+                 spec: PolicySpec | None = None) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     randomization = from_dict(RandomizationConfig, cfg_dict["randomization"]) \
         if cfg_dict["data"]["dr"] else None
     _worker.update(world=make_world(from_dict(SimConfig, cfg_dict["sim"]), randomization),
-                   cfg=cfg_dict, root=Path(root), queue=progress_queue)
+                   cfg=cfg_dict, root=Path(root), queue=progress_queue,
+                   policy=_lazy_policy(spec))
 
 
 def _worker_shard(task: tuple[str, int, int]) -> tuple[str, dict[str, Any]]:
     entry = produce_shard(_worker["world"], _worker["cfg"], _worker["root"], task,
-                          progress=_worker["queue"].put)
+                          progress=_worker["queue"].put, get_policy=_worker["policy"])
     return task[0], entry
+
+
+def _lazy_policy(spec: PolicySpec | None) -> Callable[[], Policy] | None:
+    """A function that makes `spec`'s policy on its first call and returns it on every one
+    (a worker that gets only random shards never loads the planner)."""
+    if spec is None:
+        return None
+    made: list[Policy] = []
+
+    def get() -> Policy:
+        if not made:
+            made.append(spec.make())
+        return made[0]
+
+    return get
 
 
 # -- the collection ----------------------------------------------------------------------------
 def _validate(cfg: Config) -> None:
     data = cfg.data
-    for field in ("trajectories", "length", "shard_trajectories"):
-        if getattr(data, field) <= 0:
-            raise UserError(f"data.{field} must be positive, got {getattr(data, field)}")
-    for field in ("test_trajectories", "workers"):
-        if getattr(data, field) < 0:
-            raise UserError(f"data.{field} must be >= 0, got {getattr(data, field)}")
+    for name in ("trajectories", "length", "shard_trajectories"):
+        if getattr(data, name) <= 0:
+            raise UserError(f"data.{name} must be positive, got {getattr(data, name)}")
+    for name in ("test_trajectories", "workers", "planner_trajectories"):
+        if getattr(data, name) < 0:
+            raise UserError(f"data.{name} must be >= 0, got {getattr(data, name)}")
+    if data.branches < 1:
+        raise UserError(f"data.branches must be >= 1 (1: no branches), got {data.branches}")
+    for name in ("branch_small", "planner_epsilon"):
+        if not 0.0 <= getattr(data, name) <= 1.0:
+            raise UserError(f"data.{name} is a share, in [0, 1]; got {getattr(data, name)}")
+    n, k = data.planner_trajectories, data.shard_trajectories
+    if bool(data.planner) != (n > 0):
+        raise UserError("planner-driven data needs both data.planner (--planner RUN) and "
+                        f"data.planner_trajectories >= 1 (--planner-trajectories N); got "
+                        f"planner {data.planner!r} and {n} trajectories")
+    if n > data.trajectories:
+        raise UserError(f"data.planner_trajectories ({n}) exceeds data.trajectories "
+                        f"({data.trajectories})")
+    if n and (data.trajectories - n) % k:
+        fits = data.trajectories - (data.trajectories - n) // k * k
+        raise UserError(f"data.planner_trajectories ({n}) must leave the first trajectories "
+                        f"in whole shards of data.shard_trajectories ({k}), so that every "
+                        f"shard is all random or all planner-driven: e.g. {fits}")
 
 
 def _check_writable(out: Path) -> None:
@@ -166,18 +354,26 @@ def _new_manifest(cfg_dict: dict[str, Any], plan: list[tuple[str, int, int]]) ->
     import ropelab
 
     data, sim = cfg_dict["data"], cfg_dict["sim"]
+    b = storage.branch_count(data) - 1
     counts, splits = {}, {}
     for split in storage.SPLITS:
         n = sum(t[2] for t in plan if t[0] == split)
         counts[split] = {"trajectories": n, "transitions": n * data["length"]}
+        if b:
+            counts[split]["branch_transitions"] = n * data["length"] * b
         splits[split] = {"planned_shards": sum(t[0] == split for t in plan), "shards": []}
+    seeds = {"base": data["seed"], "rule": "shard i of split s: child_seed(base, s, i) "
+             "(train 0, test 1); trajectory j: child_seed(shard seed, j)"}
+    if b:
+        seeds["branches"] = f"make_rng(trajectory seed, {BRANCH_STREAM})"
+    if "planner" in cfg_dict:
+        seeds["goals"] = f"make_rng(trajectory seed, {GOAL_STREAM})"
     return {"format": storage.FORMAT, "complete": False, "config": cfg_dict,
             "config_id": storage.config_id(cfg_dict),
             "simulator": storage.simulator_record(sim),
             "versions": {"ropelab": ropelab.__version__, "mujoco": version("mujoco"),
                          "numpy": np.__version__, "python": sys.version.split()[0]},
-            "seeds": {"base": data["seed"], "rule": "shard i of split s: child_seed(base, s, i) "
-                      "(train 0, test 1); trajectory j: child_seed(shard seed, j)"},
+            "seeds": seeds,
             "length": data["length"], "image_size": sim["image_size"],
             "n_links": sim["n_links"], "state_size": None, "counts": counts, "splits": splits}
 
@@ -245,15 +441,26 @@ def _prepare(cfg_dict: dict[str, Any], out: Path, resume: bool, plan: list
     return manifest, [t for t in plan if (t[0], t[1]) not in done]
 
 
-def collect(cfg: Config, out: Path, resume: bool = False) -> Path:
-    """Collect `cfg.data` into `out` (a new or empty directory, or one to `resume`); `out`."""
+def collect(cfg: Config, out: Path, resume: bool = False, policy: PolicySpec | None = None
+            ) -> Path:
+    """Collect `cfg.data` into `out` (a new or empty directory, or one to `resume`); `out`.
+
+    policy: who drives the planner-driven shards (`data.planner`; built by
+    ropelab.plan.collect), None for random data.
+    """
     from tqdm import tqdm
 
     _validate(cfg)
+    if bool(cfg.data.planner) != (policy is not None):
+        raise UserError("data.planner is set: collect with ropelab.plan.collect."
+                        "collect_with_planner (`ropelab collect --planner RUN`)"
+                        if cfg.data.planner else "a policy needs data.planner (its run)")
     out = Path(out)
     data = cfg.data
     cfg_dict = storage.collection_config(cfg.sim, cfg.randomization, data)
     cfg_dict["data"]["out"] = str(out)  # where it was written (not part of the identity)
+    if policy is not None:
+        cfg_dict["planner"] = policy.record
     plan = plan_shards(data)
     manifest, todo = _prepare(cfg_dict, out, resume, plan)
     counts = manifest["counts"]
@@ -267,7 +474,10 @@ def collect(cfg: Config, out: Path, resume: bool = False) -> Path:
           f"{n_trans} transitions in {len(plan)} shards into {out}"
           + (f"; {len(plan) - len(todo)} shards already done" if len(todo) < len(plan) else "")
           + (f"; {workers} worker(s)" if todo else "; nothing left to do")
-          + (", DR on" if data.dr else ""), flush=True)
+          + (", DR on" if data.dr else "")
+          + (f", {data.branches} drags per state" if data.branches > 1 else "")
+          + (f", the last {data.planner_trajectories} train trajectories planner-driven"
+             if policy is not None else ""), flush=True)
     t0 = time.perf_counter()
     bar = tqdm(total=n_trans, initial=n_trans - todo_trans, unit="transition",
                dynamic_ncols=True, smoothing=0.1)
@@ -275,14 +485,16 @@ def collect(cfg: Config, out: Path, resume: bool = False) -> Path:
         if todo and workers == 1:
             randomization = cfg.randomization if data.dr else None
             world = make_world(cfg.sim, randomization)
+            get_policy = _lazy_policy(policy)
             try:
                 for task in todo:
-                    _record(out, manifest, task[0],
-                            produce_shard(world, cfg_dict, out, task, progress=bar.update))
+                    _record(out, manifest, task[0], produce_shard(
+                        world, cfg_dict, out, task, progress=bar.update,
+                        get_policy=get_policy))
             finally:
                 world.close()
         elif todo:
-            _run_pool(cfg_dict, out, manifest, todo, workers, bar)
+            _run_pool(cfg_dict, out, manifest, todo, workers, bar, policy)
     finally:
         bar.close()
     manifest["complete"] = True
@@ -295,7 +507,8 @@ def collect(cfg: Config, out: Path, resume: bool = False) -> Path:
 
 
 def _run_pool(cfg_dict: dict[str, Any], out: Path, manifest: dict[str, Any],
-              todo: list[tuple[str, int, int]], workers: int, bar: Any) -> None:
+              todo: list[tuple[str, int, int]], workers: int, bar: Any,
+              policy: PolicySpec | None = None) -> None:
     """Produce `todo` on `workers` spawned processes, recording shards as they finish."""
     import multiprocessing as mp
 
@@ -305,7 +518,7 @@ def _run_pool(cfg_dict: dict[str, Any], out: Path, manifest: dict[str, Any],
     ctx = mp.get_context("spawn")
     progress = ctx.Queue()
     with ctx.Pool(workers, initializer=_init_worker,
-                  initargs=(cfg_dict, str(out), progress)) as pool:
+                  initargs=(cfg_dict, str(out), progress, policy)) as pool:
         pending = [pool.apply_async(_worker_shard, (task,)) for task in todo]
         while pending:
             try:

@@ -1,6 +1,7 @@
-"""Torch views over a data set split: transitions (o_t, a_t, o_{t+1}) and action windows.
+"""Torch views over a data set split: transitions (o_t, a_t, o_{t+1}), action windows and
+same-state branches (o_t and every drag simulated from it).
 
-Both views have a batched `__getitems__(indices) -> dict[str, Tensor]`; torch's DataLoader
+Every view has a batched `__getitems__(indices) -> dict[str, Tensor]`; torch's DataLoader
 calls it with a whole batch of indices when the dataset defines it, and `collate_batched`
 passes the dict through. A batch is therefore one numpy fancy index per shard memory map
 instead of `batch_size` small reads and a stack (c-swm's StateTransitionsDataset maps a flat
@@ -111,14 +112,50 @@ class SequenceDataset(_View):
                 "action": torch.from_numpy(self.arrays.actions(traj, steps[:, :-1]))}
 
 
+class BranchDataset(_View):
+    """Same-state counterfactuals (a data set collected with `data.branches` NB > 1): item =
+    {obs, action, next_obs} for one (trajectory, t), one item per transition as in
+    TransitionDataset (index i is step i % T of trajectory i // T).
+
+    obs: uint8 (64, 64, 3), o_t; action: float32 (NB, 4); next_obs: uint8 (NB, 64, 64, 3).
+    Branch 0 is the trajectory's own transition (a_t, o_{t+1}), branches 1..NB-1 the
+    counterfactual drags from the same state (branch_actions, branch_obs), so every row's
+    other branches are negatives that share its o_t.
+    """
+
+    def __init__(self, root: str | Path, split: str = "train", image_size: int = OBS_SIZE,
+                 trajectories: int = 0):
+        arrays = _open_split(root, split, image_size, trajectories)
+        if arrays.branches < 2:
+            raise UserError(f"{root} has no same-state branches (collected with data.branches "
+                            "1); a method whose data_kind is 'branch' needs a data set "
+                            "collected with `ropelab collect --branches B` (B >= 2)")
+        super().__init__(arrays, arrays.length, trajectories)
+        self.branches = arrays.branches
+
+    def __getitems__(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
+        """A batch: obs uint8 (B, 64, 64, 3); action float32 (B, NB, 4); next_obs uint8
+        (B, NB, 64, 64, 3)."""
+        traj, t = self._locate(indices)
+        frames = self.arrays.obs(traj, np.stack([t, t + 1], axis=1))  # (B, 2, H, W, 3)
+        next_obs = np.concatenate([frames[:, 1:], self.arrays.gather("branch_obs", traj, t)],
+                                  axis=1)
+        action = np.concatenate([self.arrays.actions(traj, t)[:, None],
+                                 self.arrays.gather("branch_actions", traj, t)], axis=1)
+        return {"obs": torch.from_numpy(np.ascontiguousarray(frames[:, 0])),
+                "action": torch.from_numpy(action), "next_obs": torch.from_numpy(next_obs)}
+
+
 def dataset_for(kind: str, root: str | Path, split: str, length: int = 10,
                 trajectories: int = 0) -> Any:
-    """The view a method's `data_kind` asks for ("transition", or "sequence" windows of
-    `length` actions), over the split's first `trajectories` trajectories (0: all); the
-    trainer and the tests build their views here."""
+    """The view a method's `data_kind` asks for ("transition", "sequence" windows of
+    `length` actions, or "branch": every drag from the same state), over the split's first
+    `trajectories` trajectories (0: all); the trainer and the tests build their views here."""
     if kind == "transition":
         return TransitionDataset(root, split, trajectories=trajectories)
     if kind == "sequence":
         return SequenceDataset(root, split, length, trajectories=trajectories)
-    raise UserError(f"unknown data kind {kind!r} (a method's data_kind); use 'transition' or "
-                    "'sequence'")
+    if kind == "branch":
+        return BranchDataset(root, split, trajectories=trajectories)
+    raise UserError(f"unknown data kind {kind!r} (a method's data_kind); use 'transition', "
+                    "'sequence' or 'branch'")

@@ -16,16 +16,43 @@ DIR/train/shard_00000/shard.json    this shard's manifest entry (so a shard desc
 DIR/test/...                        the held-out split, same layout
 ```
 
+With `data.branches` B > 1 every shard also holds the same-state counterfactuals: from each
+o_t (t < T), B - 1 further drags from the restored state `states[:, t]`:
+
+```
+branch_obs.npy      (n, T, B-1, H, W, 3) uint8    the frame after each branch drag
+branch_actions.npy  (n, T, B-1, 4)       float32  the branch drags (sim/ conventions)
+branch_links.npy    (n, T, B-1, 25, 2)   float32  link x, y in metres after each
+branch_states.npy   (n, T, B-1, S)       float64  physics state after each
+```
+
+A planner-driven shard (the last `data.planner_trajectories` of the train split) also holds
+the goal each trajectory was driven toward and who chose each drag:
+
+```
+goal_obs.npy     (n, H, W, 3) uint8    the goal image (rendered in the trajectory's world)
+goal_links.npy   (n, 25, 2)   float32  its link x, y in metres
+goal_states.npy  (n, S)       float64  its physics state
+planned.npy      (n, T)       bool     True where the planner chose a_t, False: a random drag
+goals.json       per trajectory {"kind": "state" | "straight", "angle_deg": float | null}
+```
+
 `manifest.json` holds `format`, `complete` (false while a collection is running), `config`
-(the `sim`, `randomization` and `data` sections), `config_id` (hash of the parts that decide
-the bytes: everything but `data.workers` and `data.out`, and `randomization` only with DR),
+(the `sim`, `randomization` and `data` sections; a `data` field added after the format was
+fixed is recorded only when it differs from its default, so a collection that uses none of
+them has the manifest it always had; and, for planner-driven data, a `planner` section with
+the run's checkpoint sha256 and planning settings), `config_id` (hash of the parts that decide
+the bytes: everything but `data.workers`, `data.out` and the run's path `data.planner`, which
+`planner.sha256` stands for, and `randomization` only with DR),
 `versions`, `simulator` (the MuJoCo release and a hash of the `sim` section: what decides how
-the rope moves, checked by every command that reads the data set), the shapes (`length`, `image_size`, `n_links`, `state_size`), `counts`
-(trajectories and transitions per split, as planned) and, per split, `planned_shards` and the
+the rope moves, checked by every command that reads the data set), the shapes (`length`,
+`image_size`, `n_links`, `state_size`), `counts` (trajectories and transitions per split, as
+planned; with branches also `branch_transitions`) and, per split, `planned_shards` and the
 list `shards` of finished shards, each `{name, index, seed, trajectories, trajectory_seeds,
-config_id, sha256: {file: hex}}`. Trajectory `j` of a split is trajectory `j - first` of the
-shard holding it, shards in index order; shard `i` of split `s` (train 0, test 1) was made
-from `child_seed(data.seed, s, i)` alone.
+config_id, sha256: {file: hex}}` (a planner-driven shard's also `policy: "planner"`).
+Trajectory `j` of a split is trajectory `j - first` of the shard holding it, shards in index
+order; shard `i` of split `s` (train 0, test 1) was made from `child_seed(data.seed, s, i)`
+alone.
 """
 
 from __future__ import annotations
@@ -52,8 +79,16 @@ FORMAT = "ropelab-rope-v1"
 MANIFEST = "manifest.json"
 SPLITS = ("train", "test")  # split index = position (the `s` in child_seed(seed, s, i))
 ARRAYS = ("obs", "actions", "links", "states")  # one .npy file each per shard
+BRANCH_ARRAYS = ("branch_obs", "branch_actions", "branch_links", "branch_states")  # B > 1
+PLANNER_ARRAYS = ("goal_obs", "goal_links", "goal_states", "planned")  # planner-driven shards
 SHARD_META = "shard.json"
 DR_FILE = "dr.json"
+GOALS_FILE = "goals.json"  # planner-driven shards: each trajectory's goal kind (and angle)
+DTYPES = {"obs": "uint8", "actions": "float32", "links": "float32", "states": "float64",
+          "branch_obs": "uint8", "branch_actions": "float32", "branch_links": "float32",
+          "branch_states": "float64", "goal_obs": "uint8", "goal_links": "float32",
+          "goal_states": "float64", "planned": "bool"}  # the dtype of each array
+PLANNER_POLICY = "planner"  # the `policy` of a planner-driven shard's entry
 TMP_PREFIX = "."  # temporary shard dirs are ".shard_00000.<random>.tmp"
 TMP_SUFFIX = ".tmp"
 
@@ -74,15 +109,36 @@ def key_view(data: DataConfig) -> DataConfig:
                                         if f.name in NOT_IDENTITY})
 
 
+# DataConfig fields added after data sets were keyed by config_id: at their default (which
+# keeps the old behaviour) they are neither recorded nor hashed, so old IDs stay valid
+_NEUTRAL = {f.name: f.default for f in dataclasses.fields(DataConfig)
+            if f.metadata.get("key_neutral")}
+
+
+def _data_identity(data: dict[str, Any]) -> dict[str, Any]:
+    """`data` less what changes no byte: NOT_IDENTITY, the run's path, key-neutral fields at
+    their defaults, and the share settings of a feature that is off."""
+    unused = {"planner", *(["branch_small"] if branch_count(data) == 1 else []),
+              *([] if data.get("planner_trajectories") else ["planner_epsilon"])}
+    return {k: v for k, v in data.items() if k not in NOT_IDENTITY and k not in unused
+            and not (k in _NEUTRAL and v == _NEUTRAL[k])}
+
+
 def identity(config: dict[str, Any]) -> dict[str, Any]:
     """The part of a collection config that decides the bytes (used for resume and verify).
 
     Worker count and output path do not change a single byte (shards are seed-pure), and the
-    randomization ranges matter only when DR is on.
+    randomization ranges matter only when DR is on. A key-neutral data field at its default
+    is left out (so every data set keeps its ID); a planner-driven collection's run enters
+    through its `planner` section (checkpoint sha256 and planning settings), not its path,
+    so a different run never resumes into the directory and a moved one still does.
     """
-    data = {k: v for k, v in config["data"].items() if k not in NOT_IDENTITY}
-    return {"sim": config["sim"], "data": data,
+    data = _data_identity(config["data"])
+    view = {"sim": config["sim"], "data": data,
             "randomization": config["randomization"] if data["dr"] else None}
+    if config.get("planner") is not None:
+        view["planner"] = {k: v for k, v in config["planner"].items() if k != "run"}
+    return view
 
 
 def config_id(config: dict[str, Any]) -> str:
@@ -92,20 +148,64 @@ def config_id(config: dict[str, Any]) -> str:
 
 def collection_config(sim: SimConfig, randomization: RandomizationConfig,
                       data: DataConfig) -> dict[str, Any]:
-    """The manifest's `config` section as plain JSON."""
-    return json.loads(json.dumps({"sim": dataclasses.asdict(sim),
-                                  "randomization": dataclasses.asdict(randomization),
-                                  "data": dataclasses.asdict(data)}))
+    """The manifest's `config` section as plain JSON (key-neutral fields at their default
+    left out: `recorded`)."""
+    return {"sim": recorded(sim), "randomization": recorded(randomization),
+            "data": recorded(data)}
 
 
-def expected_shapes(manifest: dict[str, Any], n: int) -> dict[str, tuple[tuple[int, ...], str]]:
-    """File -> (shape, dtype) of a shard with `n` trajectories under `manifest`."""
+def recorded(section: Any) -> dict[str, Any]:
+    """A config dataclass as plain JSON without its key-neutral fields at their defaults: a
+    field added later is written down only where it changes something."""
+    return json.loads(json.dumps({
+        f.name: getattr(section, f.name) for f in dataclasses.fields(section)
+        if not (f.metadata.get("key_neutral") and getattr(section, f.name) == f.default)}))
+
+
+def branch_count(data: dict[str, Any]) -> int:
+    """B of a manifest's data config: drags per recorded state (1: no branch arrays)."""
+    return int(data.get("branches", _NEUTRAL["branches"]))
+
+
+def planner_driven(data: dict[str, Any], split: str, index: int) -> bool:
+    """Whether shard `index` of `split` holds planner-driven trajectories under the data
+    config `data` (a manifest's): the train shards that start at or after trajectory
+    `trajectories - planner_trajectories` (collect checks that this boundary is a shard's)."""
+    n = int(data.get("planner_trajectories", _NEUTRAL["planner_trajectories"]))
+    return split == "train" and n > 0 and \
+        index * data["shard_trajectories"] >= data["trajectories"] - n
+
+
+def expected_shapes(manifest: dict[str, Any], n: int, planner: bool = False
+                    ) -> dict[str, tuple[tuple[int, ...], str]]:
+    """File -> (shape, dtype) of a shard with `n` trajectories under `manifest`; `planner`:
+    a planner-driven shard (`planner_driven`), which also holds its goals."""
     T, H, L = manifest["length"], manifest["image_size"], manifest["n_links"]
-    shapes = {"obs": ((n, T + 1, H, H, 3), "uint8"), "actions": ((n, T, 4), "float32"),
-              "links": ((n, T + 1, L, 2), "float32")}
-    if manifest.get("state_size") is not None:
-        shapes["states"] = ((n, T + 1, manifest["state_size"]), "float64")
-    return {f"{k}.npy": v for k, v in shapes.items()}
+    S = manifest.get("state_size")
+    shapes = {"obs": (n, T + 1, H, H, 3), "actions": (n, T, 4), "links": (n, T + 1, L, 2)}
+    if S is not None:
+        shapes["states"] = (n, T + 1, S)
+    b = branch_count(manifest["config"]["data"]) - 1
+    if b > 0:
+        shapes.update({"branch_obs": (n, T, b, H, H, 3), "branch_actions": (n, T, b, 4),
+                       "branch_links": (n, T, b, L, 2)})
+        if S is not None:
+            shapes["branch_states"] = (n, T, b, S)
+    if planner:
+        shapes.update({"goal_obs": (n, H, H, 3), "goal_links": (n, L, 2), "planned": (n, T)})
+        if S is not None:
+            shapes["goal_states"] = (n, S)
+    return {f"{k}.npy": (shape, DTYPES[k]) for k, shape in shapes.items()}
+
+
+def shard_files(manifest: dict[str, Any], planner: bool = False) -> list[str]:
+    """Every file a shard holds besides shard.json, in the order of its checksums."""
+    arrays = [*ARRAYS]
+    if branch_count(manifest["config"]["data"]) > 1:
+        arrays += BRANCH_ARRAYS
+    if planner:
+        arrays += PLANNER_ARRAYS
+    return [*(f"{a}.npy" for a in arrays), DR_FILE, *([GOALS_FILE] if planner else [])]
 
 
 def read_manifest(root: Path) -> dict[str, Any]:
@@ -176,10 +276,11 @@ def check_config_match(manifest: dict[str, Any], config: dict[str, Any], where: 
     old, new = identity(manifest["config"]), identity(config)
     if old == new:
         return
-    diffs = [f"{sec}.{k}: {old[sec].get(k) if old[sec] else None!r} -> "
-             f"{new[sec].get(k) if new[sec] else None!r}"
-             for sec in new for k in sorted(set(old[sec] or {}) | set(new[sec] or {}))
-             if (old[sec] or {}).get(k) != (new[sec] or {}).get(k)]
+    sections = [*new, *(sec for sec in old if sec not in new)]
+    old, new = ({sec: view.get(sec) or {} for sec in sections} for view in (old, new))
+    diffs = [f"{sec}.{k}: {old[sec].get(k)!r} -> {new[sec].get(k)!r}"
+             for sec in sections for k in sorted(set(old[sec]) | set(new[sec]))
+             if old[sec].get(k) != new[sec].get(k)]
     raise UserError(f"{where} was collected with a different config ({'; '.join(diffs)}); "
                     "use the same flags to --resume, or a new --out")
 
@@ -198,15 +299,17 @@ def remove_temp_shards(split_dir: Path) -> None:
 
 
 def write_shard(tmp: Path, final: Path, arrays: dict[str, np.ndarray], dr: list | None,
-                entry: dict[str, Any]) -> dict[str, Any]:
+                entry: dict[str, Any], goals: list | None = None) -> dict[str, Any]:
     """Write a shard into `tmp`, verify it, fsync it and rename it onto `final`.
 
-    `entry` is the shard's manifest entry without checksums; the returned entry has them.
-    Verification re-opens every file and compares it with the array it came from, so a
-    shard that reaches its final name is known to be complete and correct.
+    `arrays`: ARRAYS and any of BRANCH_ARRAYS and PLANNER_ARRAYS, written in that order;
+    `goals`: a planner-driven shard's goals.json list (None: no such file). `entry` is the
+    shard's manifest entry without checksums; the returned entry has them. Verification
+    re-opens every file and compares it with the array it came from, so a shard that
+    reaches its final name is known to be complete and correct.
     """
     sha = {}
-    for name in ARRAYS:
+    for name in [n for n in (*ARRAYS, *BRANCH_ARRAYS, *PLANNER_ARRAYS) if n in arrays]:
         path = tmp / f"{name}.npy"
         with open(path, "wb") as f:
             np.save(f, arrays[name], allow_pickle=False)
@@ -220,6 +323,9 @@ def write_shard(tmp: Path, final: Path, arrays: dict[str, np.ndarray], dr: list 
     dr_path = tmp / DR_FILE
     write_json(dr_path, dr)
     sha[DR_FILE] = sha256_file(dr_path)
+    if goals is not None:
+        write_json(tmp / GOALS_FILE, goals)
+        sha[GOALS_FILE] = sha256_file(tmp / GOALS_FILE)
     entry = {**entry, "sha256": sha}
     write_json(tmp / SHARD_META, entry)
     fsync_path(tmp)
@@ -248,13 +354,20 @@ def check_shard(path: Path, entry: dict[str, Any], manifest: dict[str, Any]) -> 
     elif meta.get("config_id") != entry.get("config_id") or meta.get("sha256") != \
             entry.get("sha256"):
         problems.append(f"{meta_path}: disagrees with the manifest entry of {path.name}")
-    shapes = expected_shapes(manifest, entry["trajectories"])
-    for fname in [*(f"{a}.npy" for a in ARRAYS), DR_FILE]:
+    planner = planner_driven(manifest["config"]["data"], path.parent.name, entry["index"])
+    if planner != (entry.get("policy") == PLANNER_POLICY):
+        problems.append(f"{path}: {'not ' if planner else ''}planner-driven in the manifest's "
+                        f"config, but its entry says policy {entry.get('policy')!r}")
+    shapes = expected_shapes(manifest, entry["trajectories"], planner)
+    files = shard_files(manifest, planner)
+    for fname in sorted(set(entry.get("sha256", {})) - set(files)):
+        problems.append(f"{path / fname}: listed in the entry, but not a file of this shard")
+    for fname in files:
         file = path / fname
         if not file.is_file():
             problems.append(f"{file}: missing")
             continue
-        if fname in shapes or fname == "states.npy":
+        if fname.endswith(".npy"):
             try:
                 arr = np.load(file, mmap_mode="r", allow_pickle=False)
             except (OSError, ValueError) as e:
@@ -265,7 +378,8 @@ def check_shard(path: Path, entry: dict[str, Any], manifest: dict[str, Any]) -> 
                 if arr.shape != shape or arr.dtype != np.dtype(dtype):
                     problems.append(f"{file}: {arr.dtype}{list(arr.shape)}, "
                                     f"expected {dtype}{list(shape)}")
-            elif arr.dtype != np.float64 or arr.shape[:2] != shapes["obs.npy"][0][:2]:
+            elif fname == "states.npy" and (arr.dtype != np.float64 or
+                                            arr.shape[:2] != shapes["obs.npy"][0][:2]):
                 problems.append(f"{file}: {arr.dtype}{list(arr.shape)}, expected float64 "
                                 f"[{entry['trajectories']}, {manifest['length'] + 1}, S]")
         if sha256_file(file) != entry.get("sha256", {}).get(fname):
@@ -291,6 +405,7 @@ class SplitArrays:
         self.n_trajectories = int(self.offsets[-1])
         self.length = int(manifest["length"])
         self.image_size = int(manifest["image_size"])
+        self.branches = branch_count(manifest["config"]["data"])  # B: 1 = no branch arrays
         self._maps: dict[str, list[np.ndarray]] | None = None
 
     def __getstate__(self) -> dict[str, Any]:

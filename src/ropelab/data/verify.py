@@ -1,9 +1,10 @@
 """`ropelab verify DIR`: check every shard against the manifest and name what is wrong.
 
 Checks, per split: the manifest parses and has the expected format; the collection finished;
-every planned shard is listed and present; each shard's files exist with the shapes and
-dtypes the config implies, match their manifest checksums, and were made with the data set's
-config (`config_id`, also recorded in the shard's own shard.json); the counts add up.
+every planned shard is listed and present; each shard's files (the branch and planner files
+included where the config has them) exist with the shapes and dtypes the config implies,
+match their manifest checksums, and were made with the data set's config (`config_id`, also
+recorded in the shard's own shard.json); the counts add up.
 """
 
 from __future__ import annotations

@@ -47,12 +47,13 @@ from typing import Any
 import numpy as np
 import torch
 from torch import Tensor
-from tqdm import tqdm
 
 from ropelab.config import SimConfig
 from ropelab.data import storage
 from ropelab.data.storage import SplitArrays
+from ropelab.eval.encoding import encode_frames, pair_distances, predict_latents
 from ropelab.eval.measures import MIN_PROBE_FRAMES, DiagnoseOptions
+from ropelab.eval.ranking import image_cost_scores, rank_model, ranking_set
 from ropelab.eval.stats import spearman
 from ropelab.models.base import WorldModel
 from ropelab.task import geom_errors
@@ -69,7 +70,6 @@ NEAR_POOL = 20  # candidate pairs drawn per wanted near pair
 SWEEP_STEP_DEG = 15  # the angle sweep's straight ropes: 0, 15, ..., 165 degrees
 RIDGE_ALPHAS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)  # per-sample ridge penalties tried
 VALIDATION_FRACTION = 0.2  # of the probe's train frames, held out to choose alpha
-BATCH = 256  # frames per encode / predict / distance call
 # make_rng(seed, key) streams, one per random choice, so changing one cap moves no other draw
 TRAIN_FRAMES, TEST_FRAMES, PAIRS, NEAR_PAIRS, ONE_STEP_PAIRS, ALPHA_SPLIT = range(6)
 
@@ -147,38 +147,6 @@ def sample_frames(arrays: SplitArrays, cap: int, rng: np.random.Generator,
     return flat // steps, flat % steps
 
 
-def _batches(n: int, desc: str) -> Any:
-    starts = range(0, n, BATCH)
-    return tqdm(starts, desc=desc, leave=False, dynamic_ncols=True, disable=len(starts) < 4)
-
-
-@torch.inference_mode()
-def encode_frames(model: WorldModel, frames: np.ndarray, device: torch.device,
-                  desc: str = "encode") -> Tensor:
-    """uint8 (N, 64, 64, 3) -> latents (N, ...) float32 on `device`, in batches."""
-    out = [model.encode(torch.from_numpy(frames[i:i + BATCH]).to(device)).float()
-           for i in _batches(len(frames), desc)]
-    return torch.cat(out)
-
-
-@torch.inference_mode()
-def predict_latents(model: WorldModel, latents: Tensor, actions: np.ndarray,
-                    device: torch.device) -> Tensor:
-    """One step of the model's dynamics for every row: (N, ...) and (N, 4) -> (N, ...)."""
-    a = torch.from_numpy(np.ascontiguousarray(actions, dtype=np.float32)).to(device)
-    out = [model.predict(latents[i:i + BATCH], a[i:i + BATCH]).float()
-           for i in _batches(len(latents), "predict")]
-    return torch.cat(out)
-
-
-@torch.inference_mode()
-def pair_distances(model: WorldModel, a: Tensor, b: Tensor) -> np.ndarray:
-    """`model.distance(a[i], b[i])` for every row i, float64 (N,)."""
-    out = [model.distance(a[i:i + BATCH], b[i:i + BATCH]).float().cpu()
-           for i in range(0, len(a), BATCH)]
-    return torch.cat(out).double().numpy()
-
-
 def sample_trajectories(arrays: SplitArrays, cap_frames: int,
                         rng: np.random.Generator) -> np.ndarray:
     """Sorted distinct trajectories holding at most `cap_frames` frames (at least one)."""
@@ -211,7 +179,7 @@ def _ratio(a: float, b: float) -> float | None:
 
 # ---- the verb -----------------------------------------------------------------------------
 def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None = None,
-             allow_sim_mismatch: bool = False) -> Path:
+             allow_sim_mismatch: bool = False, cache_dir: Path | None = None) -> Path:
     """Write diagnostics.json, diagnostics.md and scatter.png for `run` on `data` into `out`.
 
     UserError (before any file is written) for a run without a checkpoint, a path that is not
@@ -236,6 +204,12 @@ def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None =
     device = resolve_device(options.device)
     model = load_model(run, "best", device)
     result = measure(model, splits["train"], splits["test"], options, device, dataset.sim)
+    rs = ranking_set(dataset, options.ranking_states, options.ranking_candidates, options.seed,
+                     cache_dir if cache_dir is not None else out)
+    result["action_ranking"] = {**rank_model(model, rs, device),
+                                "image_costs": image_cost_scores(rs),
+                                "states": options.ranking_states,
+                                "candidates": options.ranking_candidates}
     result = {"format": FORMAT, "run": str(run.resolve()), "checkpoint": checkpoint.stem,
               "method": model.cfg.method, "data": str(data.resolve()), "device": str(device),
               "options": asdict(options), **result}
@@ -356,7 +330,9 @@ def angle_sweep(model: WorldModel, sim: SimConfig, z_test: Tensor, links_test: n
             "goals": goals, "mean": mean}
 
 
-def _fmt(value: float | None) -> str:
+def _fmt(value: float | str | None) -> str:
+    if isinstance(value, str):
+        return value
     if value is None:
         return "—"
     return f"{value:.3f}" if abs(value) < 1000 else f"{value:.3g}"
@@ -399,6 +375,15 @@ def markdown(result: dict[str, Any]) -> str:
         ("angle sweep: the same in geom error (the truth)",
          d["mean"]["step_over_perpendicular_true"], len(d["goals"])),
     ]
+    r = result["action_ranking"]
+    for label, key in (("its own prediction", "model"), ("true next frames", "true_dynamics")):
+        rows += [(f"action ranking ({label}): Spearman(score, true error) per state",
+                  r[key]["rho"], r["states"]),
+                 (f"action ranking ({label}): top-1 regret / candidates' std", r[key]["regret"],
+                  r["states"])]
+    rows += [(f"action ranking, image cost {name} (true next frames): ρ / regret",
+              f"{_fmt(c['rho'])} / {_fmt(c['regret'])}", r["states"])
+             for name, c in r["image_costs"].items()]
     lines = [f"# Representation diagnostics: {result['method']}", "",
              f"Run `{result['run']}` ({result['checkpoint']}.pt), data `{result['data']}`, "
              f"seed {result['options']['seed']}; latent {result['latent_dim']}-d "

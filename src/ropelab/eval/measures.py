@@ -1,11 +1,10 @@
-"""What `ropelab diagnose` measures (its options, and each quantity by name): where diagnostics.json holds each quantity and
-how it may be compared across runs. The one schema between the diagnostics that write the
-file (eval.diagnostics) and the report that reads it; numpy-free and torch-free.
+"""What `ropelab diagnose` measures: its options, and each quantity by name, where diagnostics.json
+holds it and how it may be compared across runs. The one schema between the diagnostics that
+write the file (eval.diagnostics) and the report that reads it; numpy-free and torch-free.
 
 A quantity is `unit`-bearing when it is in the model's own distance (a pixel error for
-visual_forward, a latent distance for the contrastive models): across methods only its ratio
-to "nothing moves" compares. A `truth` quantity is a property of the data, the same for every
-run.
+visual_forward, a latent distance for the contrastive models): across methods only its ratio to
+"nothing moves" compares. A `truth` quantity is a property of the data, the same for every run.
 """
 
 from __future__ import annotations
@@ -44,6 +43,10 @@ QUANTITIES = (
     Quantity("15° / ⊥", ("angle_sweep", "mean", "step_over_perpendicular_latent")),
     Quantity("15° / ⊥, true", ("angle_sweep", "mean", "step_over_perpendicular_true"),
              truth=True),
+    Quantity("rank ρ", ("action_ranking", "model", "rho")),
+    Quantity("rank ρ, true dyn.", ("action_ranking", "true_dynamics", "rho")),
+    Quantity("regret", ("action_ranking", "model", "regret")),
+    Quantity("regret, true dyn.", ("action_ranking", "true_dynamics", "regret")),
 )
 NO_MOVE = "no-move error"  # the reference of the unit-bearing quantities' ratios
 
@@ -83,11 +86,13 @@ class DiagnoseOptions:
     pairs: int = 1000  # random pairs for each Spearman correlation, and near pairs wanted
     seed: int = 0  # picks the frames and pairs
     device: str = "auto"  # auto | cpu | cuda
+    ranking_states: int = 120  # states of the action-ranking check (half far, half near goals)
+    ranking_candidates: int = 32  # simulated candidate drags per state
 
     def check(self) -> None:
         """UserError for a cap below what a correlation or the probe needs."""
         for name, least in (("probe_frames", MIN_PROBE_FRAMES), ("test_frames", 2),
-                            ("pairs", 2)):
+                            ("pairs", 2), ("ranking_states", 2), ("ranking_candidates", 2)):
             if getattr(self, name) < least:
                 raise UserError(f"--{name.replace('_', '-')} must be at least {least}, got "
                                 f"{getattr(self, name)}")

@@ -22,6 +22,8 @@ and the (tiny) forward model runs with autocast off.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -31,7 +33,7 @@ from ropelab.models.base import WorldModel, obs_to_float
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import build_encoder
 from ropelab.models.losses import info_nce_with_accuracy
-from ropelab.task import ACTION_DIM
+from ropelab.task import ACTION_DIM, IMAGE_COSTS
 from ropelab.utils import distributed
 from ropelab.utils.errors import UserError
 
@@ -43,8 +45,7 @@ LATENT_NORMS = {"none": lambda d: torch.nn.Identity(),
                 "batch": lambda d: torch.nn.BatchNorm1d(d, affine=False),
                 "layer": lambda d: torch.nn.LayerNorm(d, elementwise_affine=False)}
 
-# (z_t, z_next, action, frame id of o_t, frame id of o_{t+1}, frames per rank) for the loss
-_Encoded = tuple[Tensor, Tensor, Tensor, Tensor, Tensor, int]
+METRIC_EPS = 1e-3  # metric term: log(d + eps), so identical frames (d = 0) stay finite
 
 
 class ContrastiveModel(WorldModel):
@@ -66,9 +67,22 @@ class ContrastiveModel(WorldModel):
             raise UserError("rotation_negatives needs transition batches: set encode_once=false")
         if cfg.latent_norm not in LATENT_NORMS:
             raise UserError(f"unknown latent_norm {cfg.latent_norm!r}: use none, batch or layer")
+        if cfg.metric_weight < 0 or cfg.prediction_weight < 0:
+            raise UserError("metric_weight and prediction_weight must be >= 0")
+        if cfg.metric_weight:
+            entry = IMAGE_COSTS.get(cfg.metric_cost)
+            if entry.meta.get("descriptor") is None:
+                raise UserError(f"metric_cost {cfg.metric_cost!r} has no descriptor (it is not "
+                                "a Euclidean image cost); use e.g. sw or blur4")
+            self._descriptor = entry.descriptor
+        if cfg.branch_negatives and (cfg.encode_once or cfg.rotation_negatives):
+            raise UserError("branch_negatives reads branch batches: set encode_once=false and "
+                            "rotation_negatives=0")
         self.encoder = self.build_encoder()
         self.latent_norm = LATENT_NORMS[cfg.latent_norm](cfg.z_dim)
         self.dynamics = build_dynamics(cfg.dynamics, cfg.z_dim, ACTION_DIM, cfg.hidden)
+        if cfg.metric_weight:  # the learned scale s of the metric term (log s, starts at 1)
+            self.metric_log_scale = nn.Parameter(torch.zeros(()))
 
     def build_encoder(self) -> nn.Module:
         """g: float (B, 3, 64, 64) images in [0, 1] -> (B, z_dim) float32; a variant with an
@@ -77,7 +91,10 @@ class ContrastiveModel(WorldModel):
 
     @property
     def data_kind(self) -> str:
-        """Sequence batches with encode_once (whole windows, each frame encoded once)."""
+        """Sequence batches with encode_once (whole windows, each frame encoded once), branch
+        batches with branch_negatives (same-state drags: data collected with --branches)."""
+        if self.cfg.branch_negatives:
+            return "branch"
         return "sequence" if self.cfg.encode_once else "transition"
 
     def sequence_length(self) -> int:
@@ -112,38 +129,59 @@ class ContrastiveModel(WorldModel):
 
     # ---- training ---------------------------------------------------------------------
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
-        """InfoNCE over in-batch (and cross-rank) negatives; metrics {"accuracy": ...}."""
-        z_rot = None
-        if self.data_kind == "sequence":
-            z_t, z_next, action, frame_t, frame_next, n_frames = self._encode_sequence(batch)
-        else:
-            (z_t, z_next, action, frame_t, frame_next, n_frames), z_rot = \
-                self._encode_transitions(batch)
-        z_pred = self.predict(z_t, action)
+        """InfoNCE over in-batch (and cross-rank) negatives, plus the metric term when
+        `metric_weight` > 0; metrics {"accuracy": ..., "metric": ...}."""
+        enc = {"sequence": self._encode_sequence, "branch": self._encode_branches,
+               "transition": self._encode_transitions}[self.data_kind](batch)
+        z_pred = self.predict(enc.state_of_rows(enc.z_t), enc.action)
         if self.cfg.negatives == "current":
-            cand, cand_frame = z_t, frame_t
+            cand, cand_frame = enc.z_t, enc.frame_t
         else:
-            cand, cand_frame = z_next, frame_next
+            cand, cand_frame = enc.z_next, enc.frame_next
         # Candidates from every rank (identity without DDP). Frame ids are unique within a
         # rank; offset by rank * n_frames they are unique across ranks too.
         n_local = cand.shape[0]
         cand = distributed.gather_with_grad(cand)
         ranks = torch.arange(cand.shape[0] // n_local, device=cand.device)
-        cand_frame = (ranks[:, None] * n_frames + cand_frame[None, :]).flatten()
-        own = distributed.rank() * n_frames
-        mask = cand_frame[None, :] != (frame_next + own)[:, None]  # (rows, candidates)
+        cand_frame = (ranks[:, None] * n_frames_of(enc) + cand_frame[None, :]).flatten()
+        own = distributed.rank() * n_frames_of(enc)
+        mask = cand_frame[None, :] != (enc.frame_next + own)[:, None]  # (rows, candidates)
         if not self.cfg.own_negative:
-            mask &= cand_frame[None, :] != (frame_t + own)[:, None]
-        if z_rot is not None:  # a negative for every row, local (not gathered across ranks)
-            cand = torch.cat((cand, z_rot))
-            mask = torch.cat((mask, mask.new_ones(mask.shape[0], z_rot.shape[0])), dim=1)
-        loss, accuracy = info_nce_with_accuracy(z_pred, z_next, cand, mask)
-        return loss, {"accuracy": accuracy.item()}
+            mask &= cand_frame[None, :] != (enc.state_of_rows(enc.frame_t) + own)[:, None]
+        for extra, extra_mask in enc.negatives:  # local: rotations, same-state branches
+            cand = torch.cat((cand, extra))
+            mask = torch.cat((mask, extra_mask), dim=1)
+        loss, accuracy = info_nce_with_accuracy(z_pred, enc.z_next, cand, mask)
+        metrics = {"accuracy": accuracy.item()}
+        if self.cfg.prediction_weight:
+            error = (z_pred - enc.z_next.detach()).pow(2).sum(-1).mean()
+            loss = loss + self.cfg.prediction_weight * error
+            metrics["prediction"] = error.item()
+        if self.cfg.metric_weight:
+            metric = self.metric_loss(enc.z_frames, enc.images)
+            loss = loss + self.cfg.metric_weight * metric
+            metrics["metric"] = metric.item()
+        return loss, metrics
 
-    def _encode_transitions(self, batch: dict[str, Tensor]) -> tuple[_Encoded, Tensor | None]:
+    def metric_loss(self, z: Tensor, images: Tensor) -> Tensor:
+        """Mean over all pairs of the encoded frames of (log(d_z + ε) − log(s D + ε))²: the
+        latent distance d_z = ||z_i − z_j||² regresses, up to a learned scale s, the image
+        cost D = ||φ_i − φ_j||² of the descriptor `metric_cost` (task.IMAGE_COSTS), computed
+        from the images alone. In logs, because the planner's choices near the goal are among
+        small distances, which a plain squared error would neglect beside the far pairs."""
+        with torch.no_grad():
+            phi = torch.from_numpy(self._descriptor(images.cpu().numpy())).to(z.device)
+            target = torch.cdist(phi.float(), phi.float()).pow(2)
+        d = torch.cdist(z.float(), z.float()).pow(2)
+        upper = torch.triu_indices(len(z), len(z), offset=1, device=z.device)
+        d, target = d[upper[0], upper[1]], target[upper[0], upper[1]]
+        log_d = torch.log(d + METRIC_EPS)
+        log_t = torch.log(target * self.metric_log_scale.exp() + METRIC_EPS)
+        return (log_d - log_t).pow(2).mean()
+
+    def _encode_transitions(self, batch: dict[str, Tensor]) -> Encoded:
         """One encoder call on [obs; next_obs; rotated next_obs of the first N rows]; frame
-        ids: current i, next B + i. Returns the transitions and the rotation negatives' latents
-        (None without them)."""
+        ids: current i, next B + i; the rotated frames are negatives of every row."""
         obs, next_obs = batch["obs"], batch["next_obs"]
         B = obs.shape[0]
         n_rot = min(self.cfg.rotation_negatives, B)
@@ -152,17 +190,66 @@ class ContrastiveModel(WorldModel):
             frames.append(rotate_images(next_obs[:n_rot], rotation_angles(n_rot)))
         z = self.encode(torch.cat(frames, dim=0))
         ids = torch.arange(2 * B, device=z.device)
-        encoded = z[:B], z[B:2 * B], batch["action"], ids[:B], ids[B:], 2 * B
-        return encoded, (z[2 * B:] if n_rot else None)
+        negatives = [(z[2 * B:], torch.ones(B, n_rot, dtype=torch.bool, device=z.device))] \
+            if n_rot else []
+        return Encoded(z[:B], z[B:2 * B], batch["action"], ids[:B], ids[B:], None,
+                       z[:2 * B], torch.cat((obs, next_obs)), negatives)
 
-    def _encode_sequence(self, batch: dict[str, Tensor]) -> _Encoded:
+    def _encode_sequence(self, batch: dict[str, Tensor]) -> Encoded:
         """Each of the B (T+1) frames encoded once -> B T transitions; frame id b (T+1) + t."""
         obs, action = batch["obs"], batch["action"]
         B, T1 = obs.shape[:2]
         z = self.encode(obs.flatten(0, 1)).view(B, T1, -1)
         ids = torch.arange(B * T1, device=z.device).view(B, T1)
-        return (z[:, :-1].flatten(0, 1), z[:, 1:].flatten(0, 1), action.flatten(0, 1),
-                ids[:, :-1].flatten(), ids[:, 1:].flatten(), B * T1)
+        return Encoded(z[:, :-1].flatten(0, 1), z[:, 1:].flatten(0, 1), action.flatten(0, 1),
+                       ids[:, :-1].flatten(), ids[:, 1:].flatten(), None, z.flatten(0, 1),
+                       obs.flatten(0, 1), [])
+
+    def _encode_branches(self, batch: dict[str, Tensor]) -> Encoded:
+        """B states, each with NB drags (branch 0 the recorded one): B NB transitions from
+        one encoder call on [obs; every next_obs]; frame ids: state b, next B + b NB + k. With
+        `branch_negatives` the other branches' next frames of the same state are negatives
+        of a row (besides the batch's): the outcomes a planner must tell apart."""
+        obs, next_obs, action = batch["obs"], batch["next_obs"], batch["action"]
+        B, NB = action.shape[:2]
+        z = self.encode(torch.cat((obs, next_obs.flatten(0, 1))))
+        ids = torch.arange(B + B * NB, device=z.device)
+        state = torch.arange(B, device=z.device).repeat_interleave(NB)
+        z_next = z[B:]
+        negatives = []
+        if self.cfg.negatives == "current":  # with "next" the siblings are candidates anyway
+            # a drag shorter than the tolerance moves nothing: two such siblings have the same
+            # frame, which must not be a negative of the other
+            flat = next_obs.flatten(2)
+            same = (flat[:, :, None] == flat[:, None, :]).all(-1)  # (B, NB, NB)
+            sibling = torch.block_diag(*(~s for s in same))
+            negatives.append((z_next, sibling))
+        return Encoded(z[:B], z_next, action.flatten(0, 1), ids[:B], ids[B:], state, z,
+                       torch.cat((obs, next_obs.flatten(0, 1))), negatives)
+
+
+@dataclass
+class Encoded:
+    """One batch, encoded: the states, the transitions' rows and what the loss compares."""
+
+    z_t: Tensor  # (S, D) the states' latents (S = B, or B T for sequences)
+    z_next: Tensor  # (R, D) each row's positive (R rows = transitions)
+    action: Tensor  # (R, 4)
+    frame_t: Tensor  # (S,) frame ids of the states
+    frame_next: Tensor  # (R,) frame ids of the positives
+    row_state: Tensor | None  # (R,) index into z_t of each row's state; None: row r is state r
+    z_frames: Tensor  # (N, D) every distinct frame encoded (the metric term's pairs)
+    images: Tensor  # (N, H, W, 3) uint8, those frames
+    negatives: list[tuple[Tensor, Tensor]]  # extra local candidates (C, D) and masks (R, C)
+
+    def state_of_rows(self, per_state: Tensor) -> Tensor:
+        """A per-state tensor (S, ...) repeated for each row (R, ...)."""
+        return per_state if self.row_state is None else per_state[self.row_state]
+
+
+def n_frames_of(enc: Encoded) -> int:
+    """Frames per rank: the span of the frame ids."""
+    return len(enc.z_frames)
 
 
 def rotation_angles(n: int) -> Tensor:

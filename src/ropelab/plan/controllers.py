@@ -19,6 +19,10 @@ candidates, and `random` executes the first candidate the others would have scor
   rounds keeping `plan.cem_elites` elites, each sequence simulated from the current state,
   the first action executed): the bound for that planner with a perfect model, which
   separates what the planner can do from what the model gets wrong.
+- `oracle_<cost>` (one per image cost of `task.IMAGE_COSTS`: sw, blur4, blur8, pixel, xor):
+  the true simulator's next frames scored by that image cost; `latent_oracle` (needs a run):
+  scored by the run's own latent distance. Their G is the ceiling of the cost: what a planner
+  with a perfect model and that cost would reach (docs/evaluation.md, "Cost ceilings").
 
 A controller is registered with a factory, `(ControllerContext) -> Controller`, and facts the
 rest of ropelab reads from the registry instead of from lists of names:
@@ -35,6 +39,7 @@ This module imports neither torch nor MuJoCo: the CLI lists the registry for --h
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -44,7 +49,7 @@ import numpy as np
 from ropelab.config import EvalConfig, PlanConfig
 from ropelab.plan.optimizers import OPTIMIZERS, Search
 from ropelab.plan.samplers import sample_candidates
-from ropelab.task import ACTION_DIM, geom_error
+from ropelab.task import ACTION_DIM, IMAGE_COSTS, geom_error
 from ropelab.utils.errors import UserError
 from ropelab.utils.registry import Registry
 
@@ -185,6 +190,49 @@ class OracleController(SimulatedSearch):
         return errors
 
 
+class ImageCostOracle(SimulatedSearch):
+    """True dynamics, an image cost: each candidate is simulated and its next frame scored
+    against the goal image by `cost` (task.IMAGE_COSTS), so the controller's G is the ceiling
+    a planner with a perfect model and that cost reaches. The learned planners' costs get
+    their ceiling from `LatentOracle`."""
+
+    def __init__(self, name: str, candidates: int,
+                 cost: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> None:
+        super().__init__(name, Search(candidates, 1))
+        self.cost = cost
+
+    def outcome_costs(self, world: RopeWorld, start: np.ndarray, seqs: np.ndarray
+                      ) -> np.ndarray:
+        return self.cost(simulate_next_frames(world, start, seqs), self.goal_image)
+
+
+class LatentOracle(ImageCostOracle):
+    """True dynamics, the model's own cost: each candidate's true next frame is encoded and
+    scored by the model's distance to the encoded goal. Separates the cost (its latent
+    distance) from the dynamics (its forward model): its G is the ceiling of the cost."""
+
+    def __init__(self, planner: MPCPlanner, candidates: int) -> None:
+        super().__init__("latent_oracle", candidates, self._score)
+        self.planner = planner
+
+    def reset(self, goal_image: np.ndarray, goal_links: np.ndarray | None = None) -> None:
+        super().reset(goal_image, goal_links)
+        self.planner.set_goal(goal_image)
+
+    def _score(self, images: np.ndarray, goal_image: np.ndarray) -> np.ndarray:
+        return self.planner.score_images(images)
+
+
+def simulate_next_frames(world: RopeWorld, start: np.ndarray, seqs: np.ndarray) -> np.ndarray:
+    """uint8 (K, H, W, 3): the frame after each one-step candidate (K, 1, 4) from `start`."""
+    frames = []
+    for seq in seqs:
+        world.set_state(start)
+        world.step(seq[0])
+        frames.append(world.render())
+    return np.stack(frames)
+
+
 def _executed_only(step: StepCosts, plan: PlanConfig, eval_cfg: EvalConfig) -> float:
     return 0.0
 
@@ -212,6 +260,26 @@ def _oracle_cem(ctx: ControllerContext) -> Controller:
     e = ctx.eval
     return OracleController(e.oracle_candidates, e.oracle_cem_horizon, e.oracle_cem_iterations,
                             ctx.plan.cem_elites, name="oracle_cem")
+
+
+def _simulate_and_render(step: StepCosts, plan: PlanConfig, e: EvalConfig) -> float:
+    return e.oracle_candidates * (step.action_s + step.render_s)
+
+
+for _name in IMAGE_COSTS.names():
+    CONTROLLERS.add(f"oracle_{_name}", oracle=True, cost=_simulate_and_render)(
+        lambda ctx, cost=_name: ImageCostOracle(f"oracle_{cost}", ctx.eval.oracle_candidates,
+                                                IMAGE_COSTS.get(cost).obj))
+
+
+@CONTROLLERS.add("latent_oracle", oracle=True, needs_run=True,
+                 cost=lambda step, plan, e: _simulate_and_render(step, plan, e)
+                 + step.model_s * e.oracle_candidates / plan.candidates)
+def _latent_oracle(ctx: ControllerContext) -> Controller:
+    from ropelab.utils.device import resolve_device
+
+    planner = load_run_planner(ctx.run, ctx.plan, resolve_device(ctx.device))
+    return LatentOracle(planner, ctx.eval.oracle_candidates)
 
 
 def load_run_planner(run: Path, plan: PlanConfig, device: torch.device) -> MPCPlanner:

@@ -1,17 +1,18 @@
 """Model-predictive control over a WorldModel: the paper's one-step planner, and horizons.
 
-Per step (docs/paper.md, "Planning"; CFM's planner): sample K candidate actions on the rope, predict each
-next latent from the current one, execute the candidate whose prediction is nearest the goal
-latent. The current image is encoded once and its latent shared by the K candidates, so all
-K go through ONE batched `predict_shared` + `distance` call (CFM's reference loops over the
-candidates one at a time; `score_sequential` keeps that loop as the reference for tests and
+Per step (docs/paper.md, "Planning"; CFM's planner): sample K candidate actions on the rope, predict
+each next latent from the current one, execute the candidate whose prediction is nearest the goal
+latent. The current image is encoded once and its latent shared by the K candidates, so all K go
+through ONE batched `predict_shared` + `distance` call (CFM's reference loops over the candidates
+one at a time; `score_sequential` keeps that loop as the reference for tests and
 bench/bench_plan.py). The goal is encoded once per episode (`set_goal`).
 
-Horizon H > 1 (beyond the paper): sequences of H actions are rolled through `predict` H times
-(still one batched call per step) and scored by the distance of the LAST predicted latent to the
-goal; the first action of the best sequence is executed (receding horizon). The search is a
-registered optimizer (plan.optimizers: "random" shooting, "cem", or a plugin's); at H = 1 it is
-always the paper's random shooting. Picks for later actions are drawn on the current rope mask.
+Horizon H > 1 (beyond the paper): sequences of H actions are rolled through `predict` H times (still
+one batched call per step) and scored by the distance of the LAST predicted latent to the goal; the
+first action of the best sequence is executed (receding horizon). With `plan.noop_candidate` the
+zero action competes too, scored by the current latent itself. The search is a registered optimizer
+(plan.optimizers: "random" shooting, "cem", or a plugin's); at H = 1 it is always the paper's random
+shooting. Picks for later actions are drawn on the current rope mask.
 """
 
 from __future__ import annotations
@@ -77,6 +78,15 @@ class MPCPlanner:
                     z = self.model.project(z)
             return self.model.distance(z, self.goal).float().cpu().numpy()
 
+    def score_images(self, images: np.ndarray) -> np.ndarray:
+        """(K,) costs of candidate next frames (K, H, W, 3) uint8: encoded and scored by the
+        model's distance to the goal (true dynamics with the model's cost)."""
+        if self.goal is None:
+            raise RuntimeError("MPCPlanner.set_goal must be called before planning")
+        with torch.inference_mode(), autocast(self.device, self.dtype):
+            obs = torch.from_numpy(np.ascontiguousarray(images, dtype=np.uint8)).to(self.device)
+            return self.model.distance(self.model.encode(obs), self.goal).float().cpu().numpy()
+
     def score_sequential(self, latent: Tensor, actions: np.ndarray) -> np.ndarray:
         """The same costs as `score`, one candidate at a time (CFM's way): a reference only."""
         return np.concatenate([self.score(latent, actions[i:i + 1])
@@ -98,6 +108,10 @@ class MPCPlanner:
         best, cost = search(image, rng, Search(p.candidates, p.horizon, p.cem_iterations,
                                                p.cem_elites), score)
         self.last_search = self._trace(latent, best, cost, *scored[0])
+        if p.noop_candidate and cost >= self.last_search["distance_now"]:
+            best = np.zeros_like(best)  # staying keeps the current image: no model needed
+            self.last_search.update(distance_chosen=self.last_search["distance_now"],
+                                    chosen_drag=0.0)
         return best
 
     def _trace(self, latent: Tensor, best: np.ndarray, cost: float, first: np.ndarray,

@@ -161,8 +161,8 @@ def gap_section(t: Table) -> list[str]:
 
 
 def difference_pairs(t: Table) -> list[tuple[str, str]]:
-    """(row, reference): each method against noop and the oracle, ours against cfm, and each
-    variant against its own method."""
+    """(row, reference): each method against noop and the oracle, ours against cfm, each
+    variant against its own method, and each row against its latent oracle."""
     errors = t.errors
     pairs = [(m, ref) for ref in ("noop", "oracle") if ref in errors for m in t.methods]
     if "ours" in errors and "cfm" in errors:
@@ -170,6 +170,9 @@ def difference_pairs(t: Table) -> list[tuple[str, str]]:
     pairs += [(label, base) for label, overrides in t.variants.items() if label in errors
               for base in [o.split("=", 1)[1] for o in overrides
                            if o.startswith("model.method=")] if base in errors]
+    # each row's true-dynamics ceiling against the row: what its own dynamics cost it
+    pairs += [(row, oracle) for oracle, row in t.plan.latent_oracle_rows().items()
+              if oracle in errors and row in errors]
     return pairs
 
 
@@ -272,8 +275,12 @@ DIAGNOSTICS_TEXT = (
     "(⊥ rank) and in geom error (⊥ rank, true): a ⊥ rank far below the true "
     "one means 'straight, the wrong way' looks near the goal; and the distance "
     "to the ropes 15° off the goal over that to the perpendicular one (15° / "
-    "⊥; far below the truth's means the latent is flat near the goal); mean "
-    "over the row's seeds.\n")
+    "⊥; far below the truth's means the latent is flat near the goal); the action-"
+    "ranking check (the same simulated candidate drags from held-out states for every run): "
+    "the mean per-state Spearman ρ of the planner's score with the true geom error after "
+    "each drag and the top-1 regret, with the model's own prediction (rank ρ, regret) and "
+    "with the true next frames (true dyn.: the model's cost alone); mean over the row's "
+    "seeds.\n")
 
 
 def diagnostics_vs_planning(rows: dict[str, Evaluations],

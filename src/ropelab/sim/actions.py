@@ -1,8 +1,9 @@
 """Pick-and-drag actions: pick sampling on the rope mask, and which link a pick grabs.
 
-Numpy only (the drag itself is physics: `sim.world`). Action (docs/paper.md, CFM): float32 (4,) in [-1, 1], `(u, v, dx, dy)`: pick point in
-normalised image coordinates and a displacement in image axes times `SimConfig.drag_scale_m`
-(conventions: `ropelab.sim` docstring, conversions: `ropelab.sim.camera`).
+Numpy only (the drag itself is physics: `sim.world`). Action (docs/paper.md, CFM): float32
+(4,) in [-1, 1], `(u, v, dx, dy)`: pick point in normalised image coordinates and a
+displacement in image axes times `SimConfig.drag_scale_m` (conventions: `ropelab.sim`
+docstring, conversions: `ropelab.sim.camera`).
 
 Rope mask (`ropelab.task.rope_mask`). CFM segments the rope as the pixels whose R, G and B are
 all above 150 (`SimConfig.rope_rgb_threshold`). ropelab keeps exactly that rule, with and without

@@ -175,11 +175,13 @@ def _speedup(workers: int, cores: int, jobs: int) -> float:
     return 1.0 if n == 1 else n * PARALLEL_EFFICIENCY
 
 
-def _step_factor(model: Any, batch_size: int) -> float:
+def _step_factor(model: Any, batch_size: int, branches: int = 1) -> float:
     """A training step's cost relative to the calibrated one of its method: the rotated
-    negatives a contrastive model adds (`rotation_negatives`, at most one per row)."""
+    negatives a contrastive model adds (`rotation_negatives`, at most one per row), and the
+    frames a branch batch encodes (B / NB states and B next frames, against 2 B)."""
     rotated = min(getattr(model, "rotation_negatives", 0), batch_size)
-    return 1.0 + ROTATION_NEGATIVE_COST * rotated / (2 * batch_size)
+    frames = (1 + 1 / branches) / 2 if getattr(model, "branch_negatives", False) else 1.0
+    return frames + ROTATION_NEGATIVE_COST * rotated / (2 * batch_size)
 
 
 def _collect_s(cfg: Config, cal: Calibration) -> float:
@@ -187,8 +189,12 @@ def _collect_s(cfg: Config, cal: Calibration) -> float:
     test = d.test_trajectories or max(1, d.trajectories // 10)
     trajectories = d.trajectories + test
     seconds = (trajectories * (cal.reset_s + cal.render_s)
-               + trajectories * d.length * (cal.action_s + cal.render_s))
-    shards = math.ceil(d.trajectories / d.shard_trajectories) + math.ceil(test / d.shard_trajectories)
+               + trajectories * d.length * d.branches * (cal.action_s + cal.render_s))
+    if d.planner:  # a goal rollout and a planning call of `ours` per planned drag
+        seconds += d.planner_trajectories * (d.length * (cal.action_s + cal.plan_action_s["ours"])
+                                             + cal.reset_s + cal.render_s)
+    shards = (math.ceil(d.trajectories / d.shard_trajectories)
+              + math.ceil(test / d.shard_trajectories))
     return seconds / _speedup(d.workers, cal.cores, shards) + STAGE_OVERHEAD_S
 
 
@@ -196,10 +202,12 @@ def _train_s(stage: Stage, cal: Calibration) -> float:
     cfg = stage.cfg
     d, t = cfg.data, cfg.train
     test = d.test_trajectories or max(1, d.trajectories // 10)
-    steps = math.ceil((t.trajectories or d.trajectories) * d.length / t.batch_size)
+    drags = d.branches if getattr(cfg.model, "branch_negatives", False) else 1  # per state
+    steps = math.ceil((t.trajectories or d.trajectories) * d.length * drags / t.batch_size)
     steps = min(steps, t.max_steps_per_epoch) if t.max_steps_per_epoch else steps
-    validation = math.ceil(test * d.length / t.batch_size) * VALIDATION_COST
-    step_s = cal.method_cost(stage.method)[0] * _step_factor(cfg.model, t.batch_size)
+    validation = math.ceil(test * d.length * drags / t.batch_size) * VALIDATION_COST
+    step_s = cal.method_cost(stage.method)[0] * _step_factor(cfg.model, t.batch_size,
+                                                             d.branches)
     scale = t.batch_size / cal.batch_size  # step cost grows about linearly with the batch
     return t.epochs * (steps + validation) * step_s * scale + STAGE_OVERHEAD_S
 
@@ -224,15 +232,18 @@ def _eval_s(stage: Stage, cal: Calibration) -> float:
     return n * p.actions * per_action / _speedup(e.workers, cal.cores, n) + STAGE_OVERHEAD_S
 
 
-def _diagnose_s(stage: Stage, cal: Calibration) -> float:
-    """Encoding the probe's and the test frames (DiagnoseOptions' caps), at a forward pass's
-    share of a training step per 2 B frames; the fits and sweeps are small beside it."""
-    from ropelab.eval.diagnostics import DiagnoseOptions
+def _diagnose_s(stage: Stage, cal: Calibration, simulate: bool = True) -> float:
+    """Encoding the probe's, the test and the action-ranking frames (DiagnoseOptions' caps),
+    at a forward pass's share of a training step per 2 B frames, plus, for the first run of
+    a condition (`simulate`), the ranking check's simulated drags, which the others share."""
+    from ropelab.eval.measures import DiagnoseOptions
 
-    options = DiagnoseOptions()
-    frames = options.probe_frames + options.test_frames
+    o = DiagnoseOptions()
+    ranked = o.ranking_states * (o.ranking_candidates + 2)
+    frames = o.probe_frames + o.test_frames + ranked
     per_frame = cal.method_cost(stage.method)[0] * VALIDATION_COST / (2 * cal.batch_size)
-    return frames * per_frame + STAGE_OVERHEAD_S
+    drags = o.ranking_states * o.ranking_candidates * (cal.action_s + cal.render_s)
+    return frames * per_frame + (drags if simulate else 0.0) + STAGE_OVERHEAD_S
 
 
 def unpriced_methods(plan: StudyPlan) -> list[str]:
@@ -242,17 +253,23 @@ def unpriced_methods(plan: StudyPlan) -> list[str]:
 
 
 PRICES = {"collect": lambda stage, cal: _collect_s(stage.cfg, cal), "train": _train_s,
-          "eval": _eval_s, "diagnose": _diagnose_s}
+          "eval": _eval_s}
 
 
 def estimate(plan: StudyPlan, cal: Calibration) -> dict[str, float]:
     """Seconds per stage of the study plan (the keys of stages.json) on the calibrated machine;
     a train stage that reuses an earlier run costs nothing and is left out."""
     stages: dict[str, float] = {}
+    ranked: set[str] = set()  # conditions whose ranking simulations are priced already
     for stage in plan.stages:
         if stage.reuses:
             continue
-        stages[stage.name] = PRICES[stage.kind](stage, cal) * FITTED[stage.kind]
+        if stage.kind == "diagnose":
+            seconds = _diagnose_s(stage, cal, simulate=stage.condition not in ranked)
+            ranked.add(stage.condition)
+        else:
+            seconds = PRICES[stage.kind](stage, cal)
+        stages[stage.name] = seconds * FITTED[stage.kind]
     return stages
 
 
@@ -265,7 +282,8 @@ def describe(stages: dict[str, float], done: set[str] = frozenset()) -> str:
              for kind in ("collect", "train", "eval")}
     total = sum(todo.values())
     split = ", ".join(f"{k} {v / 60:.1f}" for k, v in parts.items() if v)
-    skipped = f"; {len(stages) - len(todo)} stage(s) already done" if len(todo) < len(stages) else ""
+    skipped = (f"; {len(stages) - len(todo)} stage(s) already done"
+               if len(todo) < len(stages) else "")
     return f"about {total / 60:.0f} min ({split} min){skipped}"
 
 

@@ -43,6 +43,11 @@ def scaling_label(method: str, transitions: int, full: int = 0) -> str:
     return method if transitions == full else f"{method} n={transitions}"
 
 
+def latent_oracle_label(label: str) -> str:
+    """The row of `label`'s runs planned with the latent_oracle controller."""
+    return f"{label} latent_oracle"
+
+
 @dataclass(frozen=True)
 class Row:
     """A table row that plans with a trained model: a method, a variant or a scaling size."""
@@ -53,11 +58,6 @@ class Row:
     overrides: tuple[str, ...]  # `section.field=value` (empty for a method's own row)
     seeds: tuple[int, ...]  # training seeds
     kind: str  # "method" | "variant" | "scaling"
-
-    @property
-    def plan_only(self) -> bool:
-        """Whether the row changes only planner settings (it reuses its method's runs)."""
-        return any(o.startswith("plan.") for o in self.overrides)
 
 
 @dataclass(frozen=True)
@@ -131,6 +131,15 @@ class StudyPlan:
         """label -> overrides of the study's variants (not the scaling rows)."""
         return {label: tuple(o) for label, o in self.cfg.study.variants.items()}
 
+    def latent_oracle_rows(self) -> dict[str, str]:
+        """The latent_oracle row of each method and variant -> that row's label."""
+        if not self.cfg.study.latent_oracle:
+            return {}
+        variants = [label for label, o in self.variant_overrides().items()
+                    if not any(x.startswith("plan.") for x in o)]  # plan-only: the same run
+        return {latent_oracle_label(label): label
+                for label in list(self.cfg.study.methods) + variants}
+
     @cached_property
     def rows(self) -> list[Row]:
         """Scaling rows (smallest first, so an interrupted scaling study has its cheap sizes
@@ -157,24 +166,42 @@ class StudyPlan:
         return dataclasses.replace(self.cfg, data=dataclasses.replace(
             self.cfg.data, dr=condition == "dr"))
 
-    def data_path(self, condition: str) -> str:
+    def data_path(self, condition: str, cfg: Config | None = None) -> str:
         """Named by a hash of what decides its bytes (`storage.key_view`: not the worker
         count or the output path) and the MuJoCo release, so an upgraded install collects
-        anew (and so retrains and re-evaluates: those keys include this name)."""
-        cfg = self.data_cfg(condition)
+        anew (and so retrains and re-evaluates: those keys include this name). `cfg`: a
+        row's own data config (`row_data_cfg`), else the condition's."""
+        cfg = cfg or self.data_cfg(condition)
         key = config_hash(cfg.sim, key_view(cfg.data),
                           cfg.randomization if cfg.data.dr else None, installed_mujoco())
         return f"data/{condition}-{key}"
 
+    def row_data_cfg(self, row: Row, condition: str) -> Config | None:
+        """The collection config of a row whose overrides change the data (`data.branches`,
+        planner-driven data), or None when it trains on the condition's data set. A planner
+        `data.planner=@LABEL` names the first training seed's run of the row LABEL, which
+        must come before this row."""
+        base = self.data_cfg(condition)
+        data = dataclasses.replace(row.cfg.data, dr=condition == "dr")
+        if data.planner.startswith("@"):
+            ref = self.row(data.planner[1:])
+            if ref is None or self.rows.index(ref) >= self.rows.index(row):
+                raise UserError(f"study.variants.{row.label}: data.planner={data.planner} must "
+                                "name a row before it (a method or an earlier variant)")
+            data = dataclasses.replace(data, planner=self.run_path(ref, condition, ref.seeds[0]))
+        if key_view(data) == key_view(base.data):
+            return None
+        return dataclasses.replace(base, data=data)
+
     def train_cfg(self, row: Row, condition: str, seed: int) -> Config:
         base = row.cfg
-        return dataclasses.replace(self.data_cfg(condition),
+        return dataclasses.replace(self.row_data_cfg(row, condition) or self.data_cfg(condition),
                                    model=base.method_config(row.method),
                                    train=dataclasses.replace(base.train, seed=seed))
 
     def run_path(self, row: Row, condition: str, seed: int) -> str:
         cfg = self.train_cfg(row, condition, seed)
-        data_name = self.data_path(condition).rsplit("/", 1)[1]
+        data_name = self.data_path(condition, cfg).rsplit("/", 1)[1]
         key = config_hash(cfg.model, cfg.train, data_name)
         return f"runs/{row.method}{seed_suffix(seed, '-')}-{condition}-{key}"
 
@@ -213,24 +240,41 @@ class StudyPlan:
                                  label=c, controller=c, data=data, episodes=episodes))
                 episodes = episodes or f"{path}/episodes.json"
             for row in self.rows:
+                own = self.row_data_cfg(row, condition)
+                row_data = self.data_path(condition, own) if own else data
+                if own:  # a data set of the row's own: collected before its first training
+                    out.append(Stage(f"collect/{row.label}/{condition}", "collect", condition,
+                                     row_data, own, label=row.label, data=row_data,
+                                     reuses=made.get(row_data, "")))
+                    made.setdefault(row_data, out[-1].name)
                 for seed in row.seeds:
                     suffix = seed_suffix(seed, "/")
                     run = self.run_path(row, condition, seed)
                     out.append(Stage(f"train/{row.label}/{condition}{suffix}", "train",
                                      condition, run, self.train_cfg(row, condition, seed),
                                      label=row.label, seed=seed, method=row.method, run=run,
-                                     data=data, reuses=made.get(run, "")))
+                                     data=row_data, reuses=made.get(run, "")))
                     made.setdefault(run, out[-1].name)
                     cfg = self.eval_cfg(condition, row.cfg)
                     out.append(Stage(f"eval/{row.label}/{condition}{suffix}", "eval",
                                      condition, self.eval_path(row.label, condition, cfg,
                                                                run.rsplit("/", 1)[1], seed),
                                      cfg, label=row.label, seed=seed, method=row.method,
-                                     run=run, data=data, episodes=episodes))
-                    if self.cfg.study.diagnostics:
+                                     run=run, data=row_data, episodes=episodes))
+                    if latent_oracle_label(row.label) in self.latent_oracle_rows():
+                        label = latent_oracle_label(row.label)
+                        path = self.eval_path(label, condition, cfg, run.rsplit("/", 1)[1],
+                                              seed, oracle=True)
+                        out.append(Stage(f"eval/{label}/{condition}{suffix}", "eval",
+                                         condition, path, cfg, label=label, seed=seed,
+                                         method=row.method, run=run,
+                                         controller="latent_oracle", data=row_data,
+                                         episodes=episodes))
+                    if self.cfg.study.diagnostics:  # of the run: a reused run's are reused
+                        path = f"diagnostics/{condition}/{run.rsplit('/', 1)[1]}"
                         out.append(Stage(f"diagnose/{row.label}/{condition}{suffix}",
-                                         "diagnose", condition,
-                                         f"diagnostics/{condition}/{run.rsplit('/', 1)[1]}",
-                                         self.cfg, label=row.label, seed=seed,
-                                         method=row.method, run=run, data=data))
+                                         "diagnose", condition, path, self.cfg,
+                                         label=row.label, seed=seed, method=row.method,
+                                         run=run, data=row_data, reuses=made.get(path, "")))
+                        made.setdefault(path, out[-1].name)
         return out

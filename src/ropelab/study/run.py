@@ -10,6 +10,7 @@ report (`ropelab.report`) is written from the saved files afterwards.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -80,8 +81,14 @@ class Study:
         allow = self.allow_sim_mismatch
         if s.kind == "collect":
             from ropelab.data.collect import collect
+            from ropelab.plan.collect import collect_with_planner
 
-            return self.stage(s.name, out, lambda resume: collect(s.cfg, out, resume=resume))
+            cfg, fn = s.cfg, collect
+            if cfg.data.planner:  # the plan names the planner's run inside the study
+                cfg = dataclasses.replace(cfg, data=dataclasses.replace(
+                    cfg.data, planner=str(self.out / cfg.data.planner)))
+                fn = collect_with_planner
+            return self.stage(s.name, out, lambda resume: fn(cfg, out, resume=resume))
         if s.kind == "train":
             from ropelab.train.loop import train
 
@@ -99,7 +106,8 @@ class Study:
             from ropelab.eval.diagnostics import diagnose
 
             return self.stage(s.name, out, lambda resume: diagnose(
-                self.out / s.run, data, out, allow_sim_mismatch=allow))
+                self.out / s.run, data, out, allow_sim_mismatch=allow,
+                cache_dir=out.parent / "ranking"))  # shared by the condition's runs
         raise ValueError(f"unknown stage kind {s.kind!r}")
 
     def run(self) -> Path:

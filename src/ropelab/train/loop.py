@@ -84,12 +84,15 @@ def build_datasets(model: WorldModel, data_dir: Path,
                            train_trajectories if s == "train" else 0) for s in ("train", "test")}
 
 
-def batch_rows(model: WorldModel, batch_size: int) -> int:
+def batch_rows(model: WorldModel, batch_size: int, branches: int = 1) -> int:
     """Rows per batch: `batch_size` counts transitions for every method, so a sequence method
-    (PlaNet, encode_once) gets batch_size // T windows of T transitions (at least one); every
-    method then sees the same number of transitions per step and of steps per epoch."""
+    (PlaNet, encode_once) gets batch_size // T windows of T transitions, a branch method
+    batch_size // B states of B drags each (at least one row); every method then sees the
+    same number of transitions per step and of steps per epoch over a data set's drags."""
     if model.data_kind == "sequence":
         return max(1, batch_size // model.sequence_length())
+    if model.data_kind == "branch":
+        return max(1, batch_size // branches)
     return batch_size
 
 
@@ -241,7 +244,8 @@ class _Trainer:
         self.kept_heap = device.type == "cpu" and keep_freed_memory()
         self.model = build_model(cfg, device)
         self.data = build_datasets(self.model, data_dir, cfg.train.trajectories)
-        self.batch_rows = batch_rows(self.model, self.tcfg.batch_size)
+        branches = self.data["train"].branches if self.model.data_kind == "branch" else 1
+        self.batch_rows = batch_rows(self.model, self.tcfg.batch_size, branches)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.train.lr,
                                           weight_decay=cfg.train.weight_decay)
         self.loss_module = distributed.LossModule(self.model)

@@ -1,0 +1,52 @@
+# Beyond the paper: a latent distance worth planning with (docs/results.md, "planning").
+# quick's data, training, plan and evaluation settings without DR, as `beyond`.
+# The check: the image costs with true dynamics (oracle_sw, oracle_blur4, oracle_pixel,
+# oracle_xor), every trained row with true dynamics and its own cost (`latent_oracle`: the
+# ceiling of that cost), and the diagnostics with the action-ranking check.
+# The levers, rows of ours: the metric term (latent distances regress the sliced Wasserstein
+# distance of the rope masks, from the images alone), the prediction term, same-state branches
+# (at the same number of simulated drags: 200 x 10 states x 4 drags against 800 x 10),
+# planner-collected data (half the trajectories driven by a trained row's planner, the same
+# total), the no-op candidate. Every row runs the same 30 episodes per goal (the oracles the
+# first 15). Resumable:
+#   ropelab reproduce --profile planning --out study-planning
+models:                 # as quick's (not trained here)
+  planet:
+    rope_weight: 10
+  autoencoder:
+    rope_weight: 10
+data:
+  trajectories: 800
+  length: 10
+  test_trajectories: 80
+train:
+  epochs: 5
+  batch_size: 128
+plan:
+  candidates: 100
+  actions: 20
+eval:
+  episodes: 30
+  oracle_candidates: 20
+  oracle_episodes: 15
+study:
+  dr: false
+  methods: ["ours", "cfm", "visual_forward"]
+  controllers: ["random", "noop", "oracle", "oracle_sw", "oracle_blur4", "oracle_pixel",
+                "oracle_xor"]
+  latent_oracle: true   # every trained row also with true dynamics and its own cost
+  diagnostics: true     # the action-ranking check among them
+  seeds: [0, 1, 2]
+  single_seed_methods: ["cfm", "visual_forward", "ours sw pred", "ours branches",
+                        "ours sw branches", "ours sw planner data"]
+  variants:
+    ours sw: ["model.method=ours", "model.metric_weight=1.0"]
+    ours sw pred: ["model.method=ours", "model.metric_weight=1.0",
+                   "model.prediction_weight=1.0"]
+    ours branches: ["model.method=ours", "data.trajectories=200", "data.branches=4",
+                    "model.branch_negatives=true"]
+    ours sw branches: ["model.method=ours", "data.trajectories=200", "data.branches=4",
+                       "model.branch_negatives=true", "model.metric_weight=1.0"]
+    ours sw planner data: ["model.method=ours", "model.metric_weight=1.0",
+                           "data.planner=@ours sw", "data.planner_trajectories=400"]
+    ours sw noop: ["model.method=ours", "model.metric_weight=1.0", "plan.noop_candidate=true"]

@@ -1,0 +1,52 @@
+"""The action-ranking check and the cost ceilings: the truth ranks perfectly, its negation
+worst; the check simulates once and shares; the image-cost and latent oracles plan."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ropelab.eval.ranking import ranking_scores, ranking_set
+
+
+def test_the_truth_ranks_perfectly_and_its_negation_worst():
+    rng = np.random.default_rng(0)
+    true = rng.uniform(0, 5, size=(8, 16))
+    best = ranking_scores(true, true, kind=np.arange(8) % 2)
+    assert best["rho"] == pytest.approx(1.0) and best["regret"] == 0.0
+    assert best["near"]["states"] == best["far"]["states"] == 4
+    worst = ranking_scores(-true, true)
+    assert worst["rho"] == pytest.approx(-1.0) and worst["regret"] > 1.0
+    # a monotone transform of the truth ranks as well as the truth
+    assert ranking_scores(np.exp(true), true)["rho"] == pytest.approx(1.0)
+
+
+def test_ranking_set_is_simulated_once_and_reused(tiny_dataset, tmp_path):
+    from ropelab.data.storage import open_dataset
+
+    ds = open_dataset(tiny_dataset)
+    first = ranking_set(ds, states=4, candidates=3, seed=0, cache_dir=tmp_path)
+    assert first.next_images.shape == (4, 3, 64, 64, 3) and first.true_errors.shape == (4, 3)
+    assert list(first.goal_kind) == [0, 1, 0, 1]
+    (cached,) = tmp_path.glob("ranking-*.npz")
+    again = ranking_set(ds, states=4, candidates=3, seed=0, cache_dir=tmp_path)
+    assert np.array_equal(again.next_images, first.next_images)
+    # the true errors are those of the simulated next frames: sw of identical frames is 0
+    from ropelab.task import IMAGE_COSTS
+
+    sw = IMAGE_COSTS.get("sw").obj(first.next_images[0], first.next_images[0, 0])
+    assert sw[0] == 0.0 and np.all(sw >= 0)
+
+
+def test_rank_model_scores_in_range(tiny_dataset, untrained_run, tmp_path):
+    import torch
+
+    from ropelab.data.storage import open_dataset
+    from ropelab.eval.ranking import rank_model
+    from ropelab.train.checkpoint import load_model
+
+    rs = ranking_set(open_dataset(tiny_dataset), states=4, candidates=4, seed=0)
+    scores = rank_model(load_model(untrained_run, "best", torch.device("cpu")), rs,
+                        torch.device("cpu"))
+    for key in ("model", "true_dynamics"):
+        assert -1.0 <= scores[key]["rho"] <= 1.0 and scores[key]["regret"] >= 0.0

@@ -1,0 +1,133 @@
+"""The contrastive options that serve the planner: the metric term (latent distances regress an
+image cost) and same-state branch batches (the other branches' next frames as negatives)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ropelab.models.contrastive import CFMModel, ContrastiveConfig
+
+
+def _model(seed: int = 0, **kw) -> CFMModel:
+    torch.manual_seed(seed)
+    return CFMModel(ContrastiveConfig(method="cfm", **kw))
+
+
+def _rope_images(n: int, seed: int = 0) -> torch.Tensor:
+    """uint8 (n, 64, 64, 3): a dark table with a bright segment at a random place and angle,
+    so the image costs have rope pixels to compare."""
+    rng = np.random.default_rng(seed)
+    images = np.full((n, 64, 64, 3), 40, np.uint8)
+    t = np.linspace(-1, 1, 60)
+    for k in range(n):
+        cx, cy, a = rng.uniform(16, 48), rng.uniform(16, 48), rng.uniform(0, np.pi)
+        r = np.clip(np.round(cy + 12 * t * np.sin(a)).astype(int), 0, 63)
+        c = np.clip(np.round(cx + 12 * t * np.cos(a)).astype(int), 0, 63)
+        images[k, r, c] = 230
+    return torch.from_numpy(images)
+
+
+def _transitions(B: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    return {"obs": _rope_images(B, seed), "next_obs": _rope_images(B, seed + 1),
+            "action": torch.rand(B, 4, generator=g) * 2 - 1}
+
+
+def test_without_the_metric_term_the_loss_is_the_papers():
+    batch = _transitions(6)
+    plain, metrics = _model().loss(batch)
+    assert set(metrics) == {"accuracy"}
+    shaped, metrics = _model(metric_weight=0.5).loss(batch)
+    assert set(metrics) == {"accuracy", "metric"} and metrics["metric"] > 0
+    # the same InfoNCE part: the metric term adds exactly weight x its value (1e-5: float32)
+    assert shaped.item() == pytest.approx(plain.item() + 0.5 * metrics["metric"], rel=1e-5)
+
+
+def test_the_metric_term_learns_the_image_cost():
+    """A few Adam steps on one batch bring the latent distances toward the sliced Wasserstein
+    distances: the metric term falls and its rank correlation with the cost rises."""
+    from ropelab.eval.stats import spearman
+    from ropelab.task import sliced_quantiles
+
+    model, batch = _model(metric_weight=1.0), _transitions(16)
+    images = torch.cat((batch["obs"], batch["next_obs"]))
+    phi = sliced_quantiles(images.numpy())
+    target = ((phi[:, None] - phi[None]) ** 2).sum(-1)[np.triu_indices(32, 1)]
+
+    def rank_agreement() -> float:
+        with torch.no_grad():
+            z = model.encode(images)
+        d = torch.cdist(z, z).pow(2).numpy()[np.triu_indices(32, 1)]
+        return spearman(d, target)
+
+    before = (model.metric_loss(model.encode(images), images).item(), rank_agreement())
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    for _ in range(30):
+        loss = model.metric_loss(model.encode(images), images)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    after = (model.metric_loss(model.encode(images), images).item(), rank_agreement())
+    assert after[0] < 0.5 * before[0] and after[1] > before[1] + 0.2
+
+
+def test_a_cost_without_descriptor_is_refused():
+    from ropelab.utils.errors import UserError
+
+    with pytest.raises(UserError, match="no descriptor"):
+        _model(metric_weight=1.0, metric_cost="xor")
+
+
+def _branch_batch(B: int, NB: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    next_obs = torch.stack([_rope_images(NB, seed + 10 + b) for b in range(B)])
+    return {"obs": _rope_images(B, seed), "next_obs": next_obs,
+            "action": torch.rand(B, NB, 4, generator=g) * 2 - 1}
+
+
+def test_one_branch_is_a_transition_batch():
+    """With one branch per state there is no sibling: the loss is the transition loss."""
+    batch = _branch_batch(6, 1)
+    as_transitions = {"obs": batch["obs"], "next_obs": batch["next_obs"][:, 0],
+                      "action": batch["action"][:, 0]}
+    branch = _model(branch_negatives=True)
+    assert branch.data_kind == "branch"
+    a, _ = branch.loss(batch)
+    b, _ = _model().loss(as_transitions)
+    assert a.item() == pytest.approx(b.item(), rel=1e-6)
+
+
+def test_siblings_are_negatives_of_each_other():
+    """Row (b, k): its positive, the other states' current latents and the other branches of
+    its own state compete; nothing else (checked against an explicit float64 InfoNCE)."""
+    B, NB = 3, 4
+    model, batch = _model(branch_negatives=True), _branch_batch(B, NB)
+    loss, _ = model.loss(batch)
+    with torch.no_grad():
+        z = model.encode(batch["obs"]).double().numpy()
+        zn = model.encode(batch["next_obs"].flatten(0, 1)).double().numpy().reshape(B, NB, -1)
+        pred = model.predict(model.encode(batch["obs"]).repeat_interleave(NB, 0),
+                             batch["action"].flatten(0, 1)).double().numpy().reshape(B, NB, -1)
+    rows = []
+    for b in range(B):
+        for k in range(NB):
+            negs = [z[j] for j in range(B) if j != b] + [zn[b, j] for j in range(NB) if j != k]
+            s = np.array([-((pred[b, k] - zn[b, k]) ** 2).sum()]
+                         + [-((pred[b, k] - n) ** 2).sum() for n in negs])
+            rows.append(np.logaddexp.reduce(s) - s[0])
+    assert loss.item() == pytest.approx(np.mean(rows), rel=1e-4)
+
+
+def test_a_sibling_with_the_positives_own_frame_is_no_negative():
+    """A drag within the tolerance moves nothing: two such branches share one frame, and a
+    frame identical to the positive must not compete with it."""
+    batch = _branch_batch(2, 3)
+    batch["next_obs"][0, 2] = batch["next_obs"][0, 1]  # branches 1 and 2 of state 0: one frame
+    model = _model(branch_negatives=True)
+    loss, _ = model.loss(batch)
+    (_, mask), = model._encode_branches(batch).negatives  # rows x sibling candidates
+    assert not mask[1, 2] and not mask[2, 1] and mask[1, 0] and mask[0, 1]
+    assert not mask[:3, 3:].any() and not mask[3:, :3].any()  # never another state's branch
+    assert torch.isfinite(loss)
