@@ -55,7 +55,7 @@ def _non_negative(text: str) -> int:
 
 SWITCH: dict[str, Any] = {"action": "store_true", "default": None}  # a bool field set to true
 # verb -> its flags that set one config field: (flag, section.field, argparse keywords). The
-# help of each is the field's comment in config.py, so flag and config document it once.
+# help of each is the field's comment in ropelab.config, so flag and config document it once.
 CONFIG_FLAGS: dict[str, list[tuple[str, str, dict[str, Any]]]] = {
     "collect": [
         ("--trajectories", "data.trajectories", {"type": _positive()}),

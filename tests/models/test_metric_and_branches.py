@@ -131,3 +131,48 @@ def test_a_sibling_with_the_positives_own_frame_is_no_negative():
     assert not mask[1, 2] and not mask[2, 1] and mask[1, 0] and mask[0, 1]
     assert not mask[:3, 3:].any() and not mask[3:, :3].any()  # never another state's branch
     assert torch.isfinite(loss)
+
+
+def test_a_metric_head_splits_the_cost_from_the_latent():
+    """With metric_head the planner's distance compares the head's images of the latents
+    (trained by the metric term), while the dynamics and InfoNCE keep the latent itself."""
+    from ropelab.utils.errors import UserError
+
+    model, batch = _model(metric_weight=1.0, metric_head=16), _transitions(6)
+    with torch.no_grad():
+        z = model.encode(batch["obs"])
+        h = model.metric_head(z)
+        assert torch.allclose(model.distance(z, z[:1]), (h - h[:1]).pow(2).sum(-1))
+    loss, metrics = model.loss(batch)
+    loss.backward()
+    assert model.metric_head[0].weight.grad.abs().sum() > 0 and metrics["metric"] > 0
+    with pytest.raises(UserError, match="metric_head"):
+        _model(metric_head=16)  # nothing would train the head
+
+
+def test_the_descriptor_head_regresses_the_cost_of_frames_and_of_predictions():
+    """metric_mode=descriptor: the head outputs the sliced-Wasserstein descriptor (its squared
+    distance is the cost), regressed for every frame and, through the forward model, for
+    every next frame; training brings each predicted descriptor toward its next frame's."""
+    from ropelab.task import sliced_quantiles
+
+    model = _model(metric_weight=1.0, metric_head=64, metric_mode="descriptor")
+    batch = _transitions(8)
+    target = torch.from_numpy(sliced_quantiles(batch["next_obs"].numpy())).float() * 512 ** 0.5
+
+    def prediction_error() -> float:
+        with torch.no_grad():
+            z_pred = model.predict(model.encode(batch["obs"]), batch["action"])
+            return (model.cost_features(z_pred) - target).pow(2).mean().item()
+
+    assert model.metric_head[-1].out_features == 512  # 16 directions x 32 quantiles
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    for _ in range(150):
+        loss, metrics = model.loss(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    # better than the one descriptor for all of them (0.04 against 0.08 measured): each
+    # predicted descriptor is its own next frame's
+    spread = (target - target.mean(0)).pow(2).mean().item()
+    assert prediction_error() < 0.75 * spread and "metric" in metrics

@@ -32,9 +32,17 @@ class ContrastiveConfig(MethodConfig):
     # regress the image cost `metric_cost` (from the images alone) with this weight
     metric_weight: float = key_neutral(0.0)
     metric_cost: str = key_neutral("sw")  # an image cost with a descriptor (task.IMAGE_COSTS)
-    # weight of ||f(z_t, a_t) - z_{t+1}||^2 (the target's gradient stopped): the planner
-    # scores predictions by their distance, so in a shaped metric the prediction's own
-    # error is what it pays for
+    # > 0: the cost is ||h(z) - h(z_goal)||^2 with h an MLP of this width (z_dim -> width ->
+    # width), and the metric term shapes h(z), not z: the planning cost split from the latent
+    # the dynamics predict in, so InfoNCE keeps its own geometry
+    metric_head: int = key_neutral(0)
+    # pairs: latent distances regress the cost's pairwise distances (in logs, up to a scale);
+    # descriptor: the head (width metric_head) regresses the cost's per-image descriptor of
+    # every frame, and of every next frame from the forward model's prediction
+    metric_mode: str = key_neutral("pairs")
+    # weight of ||f(z_t, a_t) - z_{t+1}||^2 (the target's gradient stopped; through the metric
+    # head if there is one): the planner scores predictions by their distance, so in a shaped
+    # metric the prediction's own error is what it pays for
     prediction_weight: float = key_neutral(0.0)
     # same-state drags (data collected with --branches) as transitions, the other branches'
     # next frames as negatives of a row

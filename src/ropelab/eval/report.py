@@ -1,6 +1,6 @@
 """Compare several evaluations of the SAME episode list: table, paired differences, figures.
 
-The study report (`ropelab.study_report`) calls `compare(...)` once per table;
+The study report (`ropelab.report`) calls `compare(...)` once per table;
 `write_comparison` writes a self-contained `comparison.md` with the paper-layout table (with
 the paper's numbers beside ours when given), paired differences against a reference row,
 error-vs-action curves across methods and the Figure-5 grid toward the 90° goal.

@@ -22,8 +22,10 @@ and the (tiny) forward model runs with autocast off.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -46,6 +48,7 @@ LATENT_NORMS = {"none": lambda d: torch.nn.Identity(),
                 "layer": lambda d: torch.nn.LayerNorm(d, elementwise_affine=False)}
 
 METRIC_EPS = 1e-3  # metric term: log(d + eps), so identical frames (d = 0) stay finite
+METRIC_MODES = ("pairs", "descriptor")
 
 
 class ContrastiveModel(WorldModel):
@@ -83,6 +86,18 @@ class ContrastiveModel(WorldModel):
         self.dynamics = build_dynamics(cfg.dynamics, cfg.z_dim, ACTION_DIM, cfg.hidden)
         if cfg.metric_weight:  # the learned scale s of the metric term (log s, starts at 1)
             self.metric_log_scale = nn.Parameter(torch.zeros(()))
+        if cfg.metric_head < 0 or (cfg.metric_head and not cfg.metric_weight):
+            raise UserError("metric_head (a width) needs metric_weight > 0, which trains it")
+        if cfg.metric_mode not in METRIC_MODES:
+            raise UserError(f"unknown metric_mode {cfg.metric_mode!r}: use pairs or descriptor")
+        if cfg.metric_mode == "descriptor" and not (cfg.metric_weight and cfg.metric_head):
+            raise UserError("metric_mode=descriptor needs metric_weight > 0 and a metric_head")
+        out = cfg.metric_head
+        if cfg.metric_mode == "descriptor":  # the head's output is the descriptor itself
+            out = self._descriptor(np.zeros((1, 64, 64, 3), np.uint8)).shape[1]
+        self.metric_head = nn.Sequential(
+            nn.Linear(cfg.z_dim, cfg.metric_head), nn.LeakyReLU(),
+            nn.Linear(cfg.metric_head, out)) if cfg.metric_head else None
 
     def build_encoder(self) -> nn.Module:
         """g: float (B, 3, 64, 64) images in [0, 1] -> (B, z_dim) float32; a variant with an
@@ -124,8 +139,17 @@ class ContrastiveModel(WorldModel):
         return self.latent_norm(latent.float())
 
     def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
-        """Squared L2 between latents (B, D) and a goal (1, D) or (B, D) -> (B,)."""
-        return (latent.float() - goal.float()).pow(2).sum(-1)
+        """Squared L2 between latents (B, D) and a goal (1, D) or (B, D) -> (B,); with a
+        metric head, between their images under the head (the cost it learned)."""
+        return (self.cost_features(latent) - self.cost_features(goal)).pow(2).sum(-1)
+
+    def cost_features(self, latent: Tensor) -> Tensor:
+        """What the planning cost compares: the latent, or its image under the metric head,
+        in float32 with autocast off."""
+        if self.metric_head is None:
+            return latent.float()
+        with torch.autocast(latent.device.type, enabled=False):
+            return self.metric_head(latent.float())
 
     # ---- training ---------------------------------------------------------------------
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
@@ -153,15 +177,30 @@ class ContrastiveModel(WorldModel):
             mask = torch.cat((mask, extra_mask), dim=1)
         loss, accuracy = info_nce_with_accuracy(z_pred, enc.z_next, cand, mask)
         metrics = {"accuracy": accuracy.item()}
-        if self.cfg.prediction_weight:
-            error = (z_pred - enc.z_next.detach()).pow(2).sum(-1).mean()
+        if self.cfg.prediction_weight:  # in the planner's space: through the metric head
+            error = (self.cost_features(z_pred)
+                     - self.cost_features(enc.z_next).detach()).pow(2).sum(-1).mean()
             loss = loss + self.cfg.prediction_weight * error
             metrics["prediction"] = error.item()
         if self.cfg.metric_weight:
-            metric = self.metric_loss(enc.z_frames, enc.images)
+            metric = (self.descriptor_loss(enc, z_pred) if self.cfg.metric_mode == "descriptor"
+                      else self.metric_loss(enc.z_frames, enc.images))
             loss = loss + self.cfg.metric_weight * metric
             metrics["metric"] = metric.item()
         return loss, metrics
+
+    def descriptor_loss(self, enc: Encoded, z_pred: Tensor) -> Tensor:
+        """Mean squared error of the head's output against the descriptor φ of `metric_cost`
+        (per entry, φ √D: for sw the projections' quantiles in image units), for every
+        encoded frame and, from the forward model's prediction, for every row's next frame:
+        the planner then compares predicted descriptors, whose distance is the cost (sw: the
+        sliced Wasserstein distance), and the prediction is trained in exactly that space."""
+        with torch.no_grad():
+            phi = torch.from_numpy(self._descriptor(enc.images.cpu().numpy())).to(z_pred.device)
+            target = phi.float() * math.sqrt(phi.shape[1])
+        frames = (self.cost_features(enc.z_frames) - target).pow(2).mean()
+        nexts = (self.cost_features(z_pred) - target[enc.frame_next]).pow(2).mean()
+        return frames + nexts
 
     def metric_loss(self, z: Tensor, images: Tensor) -> Tensor:
         """Mean over all pairs of the encoded frames of (log(d_z + ε) − log(s D + ε))²: the
@@ -172,7 +211,8 @@ class ContrastiveModel(WorldModel):
         with torch.no_grad():
             phi = torch.from_numpy(self._descriptor(images.cpu().numpy())).to(z.device)
             target = torch.cdist(phi.float(), phi.float()).pow(2)
-        d = torch.cdist(z.float(), z.float()).pow(2)
+        features = self.cost_features(z)
+        d = torch.cdist(features, features).pow(2)
         upper = torch.triu_indices(len(z), len(z), offset=1, device=z.device)
         d, target = d[upper[0], upper[1]], target[upper[0], upper[1]]
         log_d = torch.log(d + METRIC_EPS)

@@ -40,11 +40,13 @@ from ropelab.config import Config, PlanConfig, SimConfig, from_dict, to_dict
 from ropelab.data import storage
 from ropelab.data.collect import GOAL_STREAM, PolicySpec, TrajectoryGoal, collect
 from ropelab.plan.mpc import MPCPlanner
+from ropelab.task import PAPER_GOALS, straight_goal_angles
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import sha256_file
 from ropelab.utils.seeding import make_rng
 
-EVAL_STRAIGHT_ANGLES = (0.0, 45.0, 90.0, 135.0)  # the evaluation's straight goals (task.GOALS)
+# the paper's straight goals (task.GOALS; the same bytes whatever goal plugins are installed)
+EVAL_STRAIGHT_ANGLES = tuple(straight_goal_angles(PAPER_GOALS).values())
 STRAIGHT_GOAL_MARGIN_DEG = 7.5  # a straight goal's angle keeps this far from each of them
 GOAL_KINDS = ("state", "straight")  # drawn with probability 1/2 each
 

@@ -3,12 +3,13 @@
 # The check: the image costs with true dynamics (oracle_sw, oracle_blur4, oracle_pixel,
 # oracle_xor), every trained row with true dynamics and its own cost (`latent_oracle`: the
 # ceiling of that cost), and the diagnostics with the action-ranking check.
-# The levers, rows of ours: the metric term (latent distances regress the sliced Wasserstein
-# distance of the rope masks, from the images alone), the prediction term, same-state branches
-# (at the same number of simulated drags: 200 x 10 states x 4 drags against 800 x 10),
-# planner-collected data (half the trajectories driven by a trained row's planner, the same
-# total), the no-op candidate. Every row runs the same 30 episodes per goal (the oracles the
-# first 15). Resumable:
+# The levers, rows of ours: the metric term (from the images alone: a head on the latent
+# regresses the sliced-Wasserstein descriptor of the rope masks, for frames and for the forward
+# model's predictions; `pairs` mode regresses pairwise distances on the latent itself instead),
+# same-state branches (at the same number of simulated drags: 200 x 10 states x 4 drags against
+# 800 x 10), planner-collected data (half the trajectories driven by `ours swd`'s planner, the
+# same total), the no-op candidate. Every row runs the same 30 episodes per goal (the oracles
+# the first 15). Resumable:
 #   ropelab reproduce --profile planning --out study-planning
 models:                 # as quick's (not trained here)
   planet:
@@ -37,16 +38,18 @@ study:
   latent_oracle: true   # every trained row also with true dynamics and its own cost
   diagnostics: true     # the action-ranking check among them
   seeds: [0, 1, 2]
-  single_seed_methods: ["cfm", "visual_forward", "ours sw pred", "ours branches",
-                        "ours sw branches", "ours sw planner data"]
+  single_seed_methods: ["cfm", "visual_forward", "ours sw", "ours swd branches",
+                        "ours swd planner data", "ours swd noop"]
   variants:
+    ours swd: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
+               "model.metric_mode=descriptor"]
     ours sw: ["model.method=ours", "model.metric_weight=1.0"]
-    ours sw pred: ["model.method=ours", "model.metric_weight=1.0",
-                   "model.prediction_weight=1.0"]
-    ours branches: ["model.method=ours", "data.trajectories=200", "data.branches=4",
-                    "model.branch_negatives=true"]
-    ours sw branches: ["model.method=ours", "data.trajectories=200", "data.branches=4",
-                       "model.branch_negatives=true", "model.metric_weight=1.0"]
-    ours sw planner data: ["model.method=ours", "model.metric_weight=1.0",
-                           "data.planner=@ours sw", "data.planner_trajectories=400"]
-    ours sw noop: ["model.method=ours", "model.metric_weight=1.0", "plan.noop_candidate=true"]
+    ours swd branches: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
+                        "model.metric_mode=descriptor",
+                        "data.trajectories=200", "data.branches=4", "model.branch_negatives=true"]
+    ours swd planner data: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
+                            "model.metric_mode=descriptor",
+                            "data.planner=@ours swd", "data.planner_trajectories=400"]
+    ours swd noop: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
+                    "model.metric_mode=descriptor",
+                    "plan.noop_candidate=true"]
