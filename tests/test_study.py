@@ -85,7 +85,8 @@ SEEDED = ["study.methods=[cfm]", "study.controllers=[noop,oracle]", "study.dr=fa
           "eval.episodes=2", "eval.oracle_episodes=1",  # the oracle on a sub-list
           'study.variants={"cfm cem h2": [model.method=cfm, plan.horizon=2, plan.optimizer=cem,'
           ' plan.cem_elites=2]}', "study.single_seed_methods=[cfm cem h2]",
-          "study.diagnostics=true"]
+          "study.diagnostics=true",
+          "study.latent_oracle=true"]  # seeded rows that ran only the oracle's episodes
 
 
 @pytest.fixture(scope="module")
@@ -118,7 +119,8 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     # the smoke profile shortens every method's sequence_length: the row says so
     assert "`cfm`: 2 training seeds (0, 1); settings: sequence_length=3" in md
     assert "two-level bootstrap over training seeds and episodes" in md
-    assert "Per-seed means of the final error over all episodes (m): `cfm` " in md
+    assert "Per-seed means of the final error over the episodes each row ran (m): `cfm` " in md
+    assert "| cfm latent_oracle | " in md and "`cfm latent_oracle` " in md
     assert "Gap closure G = (noop − row) / (noop − oracle)" in md
     assert "| G | 90° | 0° | 135° | 45° | random | all |" in md and "| cfm − noop |" in md
     assert "| cfm − oracle |" in md

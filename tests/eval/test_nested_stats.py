@@ -132,6 +132,14 @@ def test_gap_closure_equals_the_hand_computed_value():
     sub = gap_closure(method, noop, [0.5, 1.0, math.nan], oracle_mask=[True, True, False])
     # noop 1.5, oracle 0.75, method (1.15 + 1.3) / 2 = 1.225: (1.5 - 1.225) / 0.75
     assert sub.mean == pytest.approx(0.275 / 0.75, abs=EXACT) and sub.n_episodes == 2
+    # A row run on the oracle's episodes only (a latent_oracle row, seeded) gives the same G
+    # as one with every episode: it is read on the mask alone.
+    partial = np.where([True, True, False], method, math.nan)
+    same = gap_closure(partial, noop, [0.5, 1.0, math.nan], oracle_mask=[True, True, False])
+    assert same.mean == pytest.approx(sub.mean, abs=EXACT)
+    assert same.seed_means == pytest.approx(sub.seed_means, abs=EXACT)
+    with pytest.raises(ValueError, match="finite"):  # but inside the mask nothing is missing
+        gap_closure(np.where([True, False, True], method, math.nan), noop, oracle)
 
 
 def test_gap_closure_refuses_a_vanishing_denominator():

@@ -170,3 +170,21 @@ def test_planet_shared_goal_posterior_equals_the_full_one():
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
     per_row = model.rssm.posterior_shared(belief, embed.expand(100, -1))  # (K, E) works too
     torch.testing.assert_close(per_row[0], full[0], rtol=1e-5, atol=1e-5)
+
+
+def test_visual_forward_plans_with_a_chosen_image_cost(frames):
+    """`cost=sw`: the distance is the registered image cost of the (rendered) images, row by
+    row against one goal or one goal per row; the weights and training are CFM's either way."""
+    from ropelab.task import IMAGE_COSTS
+    from ropelab.utils.errors import UserError
+
+    model = build_method("visual_forward", cost="sw")
+    images = _images(frames, 0, 5, 10, 15)[0]  # four different ropes
+    z = model.encode(images)
+    expected = IMAGE_COSTS.get("sw").obj(images.numpy(), images[0].numpy())
+    d = model.distance(z, z[:1])
+    # encode -> [-1, 1] -> uint8 is exact for uint8 images (x / 127.5 - 1, rounded back)
+    assert np.allclose(d.numpy(), expected, rtol=1e-6) and d[0] == 0 and (d[1:] > 0).all()
+    assert torch.allclose(model.distance(z, z.flip(0))[0], d[-1])  # one goal per row
+    with pytest.raises(UserError, match="image cost"):
+        build_method("visual_forward", cost="nope")

@@ -55,6 +55,9 @@ class VisualForwardConfig(MethodConfig):
     """Settings of the visual forward baseline (ropelab.models.visual_forward)."""
 
     rope_weight: float = 0.0  # extra loss weight of rope pixels; 0 = CFM's plain MSE
+    # the planner's cost: "" = CFM's pixel MSE to the goal image; else an image cost of
+    # task.IMAGE_COSTS (e.g. sw, blur4) on the predicted images, rendered to uint8
+    cost: str = key_neutral("")
 
 
 @register_method_config("autoencoder", builtin=True)

@@ -309,19 +309,22 @@ def gap_closure(method: ArrayLike, noop: ArrayLike, oracle: ArrayLike,
     its numerator): the interval then reaches infinity when the data cannot bound G.
     """
     _check_resamples(n_resamples)
-    xm, xn, xo = _rows(method, "method"), _rows(noop, "noop"), np.asarray(oracle, dtype=float)
-    n_ep = xm.shape[1]
+    # method and oracle may lack the episodes outside the mask (a row run on the oracle's)
+    xm, xn, xo = (np.asarray(method, dtype=float), _rows(noop, "noop"),
+                  np.asarray(oracle, dtype=float))
+    n_ep = xn.shape[1]
     mask = np.ones(n_ep, bool) if oracle_mask is None else np.asarray(oracle_mask, dtype=bool)
-    if xn.shape[1] != n_ep or xo.shape[-1] != n_ep or mask.shape != (n_ep,):
+    if xm.shape[-1] != n_ep or xo.shape[-1] != n_ep or mask.shape != (n_ep,):
         raise ValueError(f"method, noop, oracle and oracle_mask must cover the same {n_ep} "
                          "episodes")
     nan = float("nan")
     n_used = int(mask.sum())
     if n_used == 0:
-        return NestedSummary(nan, nan, nan, xm.shape[0], 0, (), xn.shape[0], n_resamples,
-                             "no episode has an oracle result")
+        return NestedSummary(nan, nan, nan, np.atleast_2d(xm).shape[0], 0, (), xn.shape[0],
+                             n_resamples, "no episode has an oracle result")
+    xm = _rows(xm[..., mask], "method")
     strata_ = _strata(strata, n_ep)[mask]
-    xm, xn, xo = xm[:, mask], xn[:, mask], _rows(xo[..., mask], "oracle")
+    xn, xo = xn[:, mask], _rows(xo[..., mask], "oracle")
     noop_mean, oracle_mean = xn.mean(axis=1).mean(), xo.mean(axis=1).mean()
     den, tol = noop_mean - oracle_mean, rel_tol * abs(noop_mean)
     per_seed = tuple(float((noop_mean - m) / den) if den > tol else nan

@@ -16,10 +16,13 @@ Design choices and why:
   network, and `predict_shared` the same network on the one current image, whose action-free
   encoder then runs once for all K candidates; `distance` is the per-sample pixel MSE to the
   goal image. CFM ranks candidates by the L2 norm of the same difference
-  (cfm/evaluate_planning.py), which orders them identically.
+  (cfm/evaluate_planning.py), which orders them identically. `cost` = an image cost name
+  (task.IMAGE_COSTS) scores the predicted images with it instead: a model that predicts
+  images can plan with any cost of images, so the cost and the dynamics can be compared
+  separately (docs/results.md, "planning").
 - Figure: rows o_t, true o_{t+1}, predicted o_{t+1}, so a copy-the-input model (a common failure
   when the rope moves little) is visible at a glance.
-- Settings: only the loss's `rope_weight` (the network is CFM's, fixed).
+- Settings: the loss's `rope_weight` and the planner's `cost` (the network is CFM's, fixed).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from ropelab.models.conv import (
     signed_to_uint8,
 )
 from ropelab.models.losses import pixel_sq_error
-from ropelab.task import ACTION_DIM
+from ropelab.task import ACTION_DIM, IMAGE_COSTS
 
 
 class VisualForward(WorldModel):
@@ -49,6 +52,7 @@ class VisualForward(WorldModel):
     def __init__(self, cfg: VisualForwardConfig) -> None:
         super().__init__(cfg)
         self.net = PixelForwardNet(ACTION_DIM)
+        self.image_cost = IMAGE_COSTS.get(cfg.cost).obj if cfg.cost else None
 
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         pred = self.net(obs_to_signed(batch["obs"]), batch["action"])
@@ -68,7 +72,15 @@ class VisualForward(WorldModel):
         return self.net(latent, action)
 
     def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
-        return (latent.float() - goal.float()).square().mean(dim=(1, 2, 3))
+        if self.image_cost is None:
+            return (latent.float() - goal.float()).square().mean(dim=(1, 2, 3))
+        images, goals = signed_to_uint8(latent), signed_to_uint8(goal)
+        if len(goals) == 1:
+            d = self.image_cost(images, goals[0])
+        else:  # one goal per row
+            d = np.array([self.image_cost(images[i:i + 1], goals[i])[0]
+                          for i in range(len(images))])
+        return torch.as_tensor(d, dtype=torch.float32, device=latent.device)
 
     @torch.no_grad()
     def figure(self, batch: dict[str, Tensor]) -> np.ndarray:

@@ -8,7 +8,8 @@
 # model's predictions; `pairs` mode regresses pairwise distances on the latent itself instead),
 # same-state branches (at the same number of simulated drags: 200 x 10 states x 4 drags against
 # 800 x 10), planner-collected data (half the trajectories driven by `ours swd`'s planner, the
-# same total), the no-op candidate. Every row runs the same 30 episodes per goal (the oracles
+# same total), the no-op candidate; and visual_forward planning its predicted images with the
+# sw cost instead of the pixel error. Every row runs the same 30 episodes per goal (the oracles
 # the first 15). Resumable:
 #   ropelab reproduce --profile planning --out study-planning
 models:                 # as quick's (not trained here)
@@ -38,8 +39,8 @@ study:
   latent_oracle: true   # every trained row also with true dynamics and its own cost
   diagnostics: true     # the action-ranking check among them
   seeds: [0, 1, 2]
-  single_seed_methods: ["cfm", "visual_forward", "ours sw", "ours swd branches",
-                        "ours swd planner data", "ours swd noop"]
+  single_seed_methods: ["cfm", "visual_forward", "visual_forward sw", "ours sw",
+                        "ours swd branches", "ours swd planner data", "ours swd noop"]
   variants:
     ours swd: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
                "model.metric_mode=descriptor"]
@@ -53,3 +54,4 @@ study:
     ours swd noop: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
                     "model.metric_mode=descriptor",
                     "plan.noop_candidate=true"]
+    visual_forward sw: ["model.method=visual_forward", "model.cost=sw"]  # its images, sw cost

@@ -126,10 +126,10 @@ def rows_section(t: Table) -> list[str]:
     for m in t.methods:
         if len(t.rows[m].results) > 1:
             pooled = np.concatenate([t.errors[m][g] for g in t.goals], axis=-1)
-            means = stats.nested_summary(pooled).seed_means
+            means = stats.nested_summary(pooled[..., ran(pooled)]).seed_means
             spread.append(f"`{m}` " + ", ".join(f"{x:.2f}" for x in means))
     if spread:
-        parts.append("Per-seed means of the final error over all episodes (m): "
+        parts.append("Per-seed means of the final error over the episodes each row ran (m): "
                      + "; ".join(spread) + ".\n")
     return parts
 
