@@ -30,7 +30,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from ropelab.config import ContrastiveConfig
+from ropelab.config import ContrastiveConfig, SimConfig
 from ropelab.models.base import WorldModel, obs_to_float
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import build_encoder
@@ -94,7 +94,8 @@ class ContrastiveModel(WorldModel):
             raise UserError("metric_mode=descriptor needs metric_weight > 0 and a metric_head")
         out = cfg.metric_head
         if cfg.metric_mode == "descriptor":  # the head's output is the descriptor itself
-            out = self._descriptor(np.zeros((1, 64, 64, 3), np.uint8)).shape[1]
+            size = SimConfig().image_size  # the frames every encoder takes
+            out = self._descriptor(np.zeros((1, size, size, 3), np.uint8)).shape[1]
         self.metric_head = nn.Sequential(
             nn.Linear(cfg.z_dim, cfg.metric_head), nn.LeakyReLU(),
             nn.Linear(cfg.metric_head, out)) if cfg.metric_head else None
@@ -195,9 +196,8 @@ class ContrastiveModel(WorldModel):
         encoded frame and, from the forward model's prediction, for every row's next frame:
         the planner then compares predicted descriptors, whose distance is the cost (sw: the
         sliced Wasserstein distance), and the prediction is trained in exactly that space."""
-        with torch.no_grad():
-            phi = torch.from_numpy(self._descriptor(enc.images.cpu().numpy())).to(z_pred.device)
-            target = phi.float() * math.sqrt(phi.shape[1])
+        phi = self._descriptors(enc.images)
+        target = phi * math.sqrt(phi.shape[1])
         frames = (self.cost_features(enc.z_frames) - target).pow(2).mean()
         nexts = (self.cost_features(z_pred) - target[enc.frame_next]).pow(2).mean()
         return frames + nexts
@@ -208,9 +208,8 @@ class ContrastiveModel(WorldModel):
         cost D = ||φ_i − φ_j||² of the descriptor `metric_cost` (task.IMAGE_COSTS), computed
         from the images alone. In logs, because the planner's choices near the goal are among
         small distances, which a plain squared error would neglect beside the far pairs."""
-        with torch.no_grad():
-            phi = torch.from_numpy(self._descriptor(images.cpu().numpy())).to(z.device)
-            target = torch.cdist(phi.float(), phi.float()).pow(2)
+        phi = self._descriptors(images)
+        target = torch.cdist(phi, phi).pow(2)
         features = self.cost_features(z)
         d = torch.cdist(features, features).pow(2)
         upper = torch.triu_indices(len(z), len(z), offset=1, device=z.device)
@@ -218,6 +217,12 @@ class ContrastiveModel(WorldModel):
         log_d = torch.log(d + METRIC_EPS)
         log_t = torch.log(target * self.metric_log_scale.exp() + METRIC_EPS)
         return (log_d - log_t).pow(2).mean()
+
+    @torch.no_grad()
+    def _descriptors(self, images: Tensor) -> Tensor:
+        """φ of `metric_cost` for uint8 frames (N, H, W, 3), float32 on their device: the
+        metric terms' target, computed on the CPU from the images alone."""
+        return torch.from_numpy(self._descriptor(images.cpu().numpy())).float().to(images.device)
 
     def _encode_transitions(self, batch: dict[str, Tensor]) -> Encoded:
         """One encoder call on [obs; next_obs; rotated next_obs of the first N rows]; frame
