@@ -137,9 +137,10 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
                   if line.startswith("| method | random pairs ρ"))
     assert lines[header].endswith(
         "| goal ρ | angle ρ | ⊥ rank | ⊥ rank, true | 15° / ⊥ | 15° / ⊥, true | rank ρ | "
-        "rank ρ, true dyn. | regret | regret, true dyn. |")
+        "rank ρ, true dyn. | regret | regret, true dyn. | rank ρ, anchored | regret, anchored |")
     cfm_row = lines[header + 2].split("|")
-    assert cfm_row[1].strip() == "cfm" and all(float(c) >= -1 for c in cfm_row[-11:-1])
+    assert cfm_row[1].strip() == "cfm" and all(float(c) >= -1 for c in cfm_row[-13:-3])
+    assert [c.strip() for c in cfm_row[-3:-1]] == ["–", "–"]  # no descriptor head to anchor
     # the plan-only variant reuses cfm's seed-0 run, and so its diagnostics
     runs = [p for p in (seeded_study / "diagnostics" / "nodr").iterdir() if p.name != "ranking"]
     assert len(runs) == 2

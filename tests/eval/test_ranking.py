@@ -50,3 +50,21 @@ def test_rank_model_scores_in_range(tiny_dataset, untrained_run, tmp_path):
                         torch.device("cpu"))
     for key in ("model", "true_dynamics"):
         assert -1.0 <= scores[key]["rho"] <= 1.0 and scores[key]["regret"] >= 0.0
+    assert "model_anchored" not in scores  # ours without a descriptor head: nothing to anchor
+
+
+def test_a_descriptor_head_is_also_ranked_under_the_anchored_cost(tiny_dataset):
+    import torch
+
+    from ropelab.config import ContrastiveConfig
+    from ropelab.data.storage import open_dataset
+    from ropelab.eval.ranking import rank_model
+    from ropelab.models.registry import build_method
+
+    torch.manual_seed(0)
+    model = build_method("ours", ContrastiveConfig(metric_weight=1.0, metric_head=16,
+                                                   metric_mode="descriptor")).eval()
+    rs = ranking_set(open_dataset(tiny_dataset), states=4, candidates=4, seed=0)
+    scores = rank_model(model, rs, torch.device("cpu"))
+    assert -1.0 <= scores["model_anchored"]["rho"] <= 1.0
+    assert scores["model_anchored"]["regret"] >= 0.0

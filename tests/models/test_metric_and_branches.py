@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from ropelab.models.contrastive import CFMModel, ContrastiveConfig
+from ropelab.utils.errors import UserError
 
 
 def _model(seed: int = 0, **kw) -> CFMModel:
@@ -74,7 +75,6 @@ def test_the_metric_term_learns_the_image_cost():
 
 
 def test_a_cost_without_descriptor_is_refused():
-    from ropelab.utils.errors import UserError
 
     with pytest.raises(UserError, match="no descriptor"):
         _model(metric_weight=1.0, metric_cost="xor")
@@ -176,3 +176,25 @@ def test_the_descriptor_head_regresses_the_cost_of_frames_and_of_predictions():
     # predicted descriptor is its own next frame's
     spread = (target - target.mean(0)).pow(2).mean().item()
     assert prediction_error() < 0.75 * spread and "metric" in metrics
+
+
+def test_the_change_term_is_relative_to_no_change_and_leaves_the_encoder_alone():
+    """change_weight: the head's error on the descriptor change a drag makes, over the change
+    itself. A constant head predicts no change, which scores exactly 1; the term's gradient
+    reaches the head and the forward model, never the encoder (its latents are detached)."""
+    with pytest.raises(UserError, match="change_weight"):
+        _model(metric_weight=1.0, change_weight=1.0)  # pairs mode: no descriptor to change
+    model = _model(metric_weight=1.0, metric_head=32, metric_mode="descriptor", change_weight=1.0)
+    batch = _transitions(8)
+    with torch.no_grad():
+        model.metric_head[-1].weight.zero_()  # h(z) = its bias, whatever z
+    _, metrics = model.loss(batch)
+    # a ratio of two means over the same squared changes: float32 rounding only
+    assert metrics["change"] == pytest.approx(1.0, rel=1e-5)
+
+    model = _model(metric_weight=1.0, metric_head=32, metric_mode="descriptor", change_weight=1.0)
+    enc = model._encode_transitions(batch)
+    model.change_loss(enc, model.head_targets(enc.images)).backward()
+    assert all(p.grad is None for p in model.encoder.parameters())
+    assert model.metric_head[-1].weight.grad.abs().sum() > 0
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in model.dynamics.parameters())

@@ -15,6 +15,7 @@ from ropelab.plan.samplers import refit_sequences, sample_candidates, sample_seq
 from ropelab.sim import goal, rope_mask
 from ropelab.sim.world import RopeWorld
 from ropelab.utils.device import resolve_device
+from ropelab.utils.errors import UserError
 from ropelab.utils.seeding import make_rng
 
 
@@ -178,3 +179,42 @@ def test_the_noop_candidate_is_chosen_only_when_no_drag_is_predicted_to_help(ima
         np.testing.assert_array_equal(a, b)  # a drag is predicted to help: the same drag
     else:
         np.testing.assert_array_equal(b, np.zeros(4, np.float32))
+
+
+def test_the_anchored_cost_is_the_image_cost_on_frames_and_adds_the_predicted_change(images):
+    """plan.anchor_cost: for observed frames the planner's distance is the sw image cost
+    itself (the head's descriptor of D entries scaled by √D, so D times SW²), and a candidate
+    scores the current frame's descriptor plus the change the model predicts for it."""
+    from ropelab.config import ContrastiveConfig
+    from ropelab.task import IMAGE_COSTS
+
+    start, goal_image = images
+    torch.manual_seed(0)
+    model = build_method("ours", ContrastiveConfig(metric_weight=1.0, metric_head=16,
+                                                   metric_mode="descriptor"))
+    planner = MPCPlanner(model, PlanConfig(candidates=8, anchor_cost=True),
+                         resolve_device("cpu"))
+    planner.set_goal(goal_image)
+    latent = planner.encode(start)
+    d = model.metric_head[-1].out_features
+    sw = IMAGE_COSTS.get("sw").obj(start[None], goal_image)[0]
+    # float32 descriptors (their entries ~10 px) minus and plus the head's estimate: 1e-4
+    with torch.inference_mode():
+        now = planner.model.distance(latent, planner.goal).item()
+    assert now == pytest.approx(d * sw, rel=1e-4)
+
+    actions = sample_candidates(start, make_rng(1), 8)
+    with torch.no_grad():
+        obs = torch.from_numpy(np.stack([start, goal_image]))
+        z = model.encode(obs).float()
+        phi = model.head_targets(obs)
+        h = model.cost_features
+        change = h(model.predict(z[:1].expand(8, -1), torch.from_numpy(actions))) - h(z[:1])
+        expected = (phi[:1] + change - phi[1:]).pow(2).sum(-1).numpy()
+    np.testing.assert_allclose(planner.score(latent, actions), expected, rtol=1e-4)
+
+    with pytest.raises(UserError, match="anchor_cost"):
+        MPCPlanner(build_method("ours"), PlanConfig(anchor_cost=True), resolve_device("cpu"))
+    with pytest.raises(UserError, match="anchor_cost"):
+        MPCPlanner(build_method("visual_forward"), PlanConfig(anchor_cost=True),
+                   resolve_device("cpu"))

@@ -40,6 +40,10 @@ class ContrastiveConfig(MethodConfig):
     # descriptor: the head (width metric_head) regresses the cost's per-image descriptor of
     # every frame, and of every next frame from the forward model's prediction
     metric_mode: str = key_neutral("pairs")
+    # descriptor mode: weight of the head's error on the CHANGE a drag makes, h(f(z_t, a_t)) -
+    # h(z_t) (and h(z_{t+1}) - h(z_t)) against phi(o_{t+1}) - phi(o_t), relative to the change:
+    # the planner ranks drags from one state, whose outcomes differ by that change alone
+    change_weight: float = key_neutral(0.0)
     # weight of ||f(z_t, a_t) - z_{t+1}||^2 (the target's gradient stopped; through the metric
     # head if there is one): the planner scores predictions by their distance, so in a shaped
     # metric the prediction's own error is what it pays for

@@ -376,7 +376,10 @@ def markdown(result: dict[str, Any]) -> str:
          d["mean"]["step_over_perpendicular_true"], len(d["goals"])),
     ]
     r = result["action_ranking"]
-    for label, key in (("its own prediction", "model"), ("true next frames", "true_dynamics")):
+    for label, key in (("its own prediction", "model"), ("true next frames", "true_dynamics"),
+                       ("anchored cost, its own prediction", "model_anchored")):
+        if key not in r:  # model_anchored: only a model whose cost can be anchored
+            continue
         rows += [(f"action ranking ({label}): Spearman(score, true error) per state",
                   r[key]["rho"], r["states"]),
                  (f"action ranking ({label}): top-1 regret / candidates' std", r[key]["regret"],

@@ -47,6 +47,9 @@ QUANTITIES = (
     Quantity("rank ρ, true dyn.", ("action_ranking", "true_dynamics", "rho")),
     Quantity("regret", ("action_ranking", "model", "regret")),
     Quantity("regret, true dyn.", ("action_ranking", "true_dynamics", "regret")),
+    # a model whose cost can be anchored (plan.anchor_cost); None for the others
+    Quantity("rank ρ, anchored", ("action_ranking", "model_anchored", "rho")),
+    Quantity("regret, anchored", ("action_ranking", "model_anchored", "regret")),
 )
 NO_MOVE = "no-move error"  # the reference of the unit-bearing quantities' ratios
 

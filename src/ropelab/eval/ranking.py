@@ -14,6 +14,8 @@ that, without planning episodes (docs/evaluation.md, "Action ranking"):
 2. Per model (`rank_model`): its planning score for each candidate, once with its own
    prediction (`predict_shared` from the encoded state) and once with the encoded true next
    frames (true dynamics, the model's cost): the second separates the cost from the dynamics.
+   A model whose cost can be anchored at the observed frames (plan.anchor_cost) is also
+   scored with its own prediction under that cost.
    The image costs (task.IMAGE_COSTS) are scored the same way, as references.
 3. Per score (`ranking_scores`): the mean over states of the Spearman ρ between score and true
    error, and the top-1 regret: the true error of the score's choice minus the best
@@ -164,7 +166,24 @@ def image_cost_scores(rs: RankingSet) -> dict[str, dict[str, Any]]:
 
 def rank_model(model: Any, rs: RankingSet, device: Any) -> dict[str, dict[str, Any]]:
     """The model's ranking with its own dynamics ("model") and with the true next frames
-    ("true_dynamics"), in fp32 under inference mode."""
+    ("true_dynamics"), in fp32 under inference mode; for a model whose cost can be anchored
+    at the observed frames (`WorldModel.anchored`, plan.anchor_cost), also its own dynamics
+    under that cost ("model_anchored"; with true next frames it is the image cost itself)."""
+    predicted, true = _model_costs(model, rs, device)
+    out = {"model": ranking_scores(predicted, rs.true_errors, rs.goal_kind),
+           "true_dynamics": ranking_scores(true, rs.true_errors, rs.goal_kind)}
+    try:
+        anchored = model.anchored()
+    except UserError:
+        return out
+    predicted, _ = _model_costs(anchored, rs, device)
+    out["model_anchored"] = ranking_scores(predicted, rs.true_errors, rs.goal_kind)
+    return out
+
+
+def _model_costs(model: Any, rs: RankingSet, device: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(M, K) planning scores of every candidate: from the model's prediction, and from the
+    encoded true next frame."""
     import torch
 
     from ropelab.eval.encoding import encode_frames
@@ -182,5 +201,4 @@ def rank_model(model: Any, rs: RankingSet, device: Any) -> dict[str, dict[str, A
             z_pred = model.predict_shared(z_now[m:m + 1], action)
             predicted[m] = model.distance(z_pred, z_goal[m:m + 1]).float().cpu().numpy()
             true[m] = model.distance(z_next[m], z_goal[m:m + 1]).float().cpu().numpy()
-    return {"model": ranking_scores(predicted, rs.true_errors, rs.goal_kind),
-            "true_dynamics": ranking_scores(true, rs.true_errors, rs.goal_kind)}
+    return predicted, true

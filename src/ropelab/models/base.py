@@ -16,6 +16,7 @@ import torch
 from torch import Tensor, nn
 
 from ropelab.config import MethodConfig
+from ropelab.utils.errors import UserError
 
 
 def obs_to_float(obs_uint8: Tensor, channels_last: bool = True) -> Tensor:
@@ -101,6 +102,14 @@ class WorldModel(nn.Module):
         """A predicted latent mapped onto the set the encoder outputs; the planner applies it
         after every `predict` when `plan.project_predictions` is on. Identity by default."""
         return latent
+
+    def anchored(self) -> WorldModel:
+        """This model with its planning cost anchored at the observed frames
+        (`plan.anchor_cost`): a model whose cost is a learned image of an image cost returns
+        a model whose latents carry that cost's exact value for every observed frame, so that
+        only a drag's change is predicted. Models without such a cost cannot."""
+        raise UserError(f"plan.anchor_cost: {type(self).__name__} has no learned image cost to "
+                        "anchor (use ours or cfm with model.metric_mode=descriptor)")
 
     def on_step(self, step: int) -> None:
         """Called by the trainer after every optimizer step (e.g. for schedules inside a model)."""

@@ -15,7 +15,9 @@ default, not the paper's) fixes the latent scale with a LayerNorm without affine
 without it the loss sits at ln(K+1) and then spikes (docs/training.md, "The contrastive
 start").
 
-Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = squared L2 in latent.
+Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = squared L2 in latent
+(with a metric head, between the head's images; `AnchoredCost`, plan.anchor_cost, anchors a
+descriptor head's cost at the observed frames).
 The loss is computed in float32 whatever the autocast: encoders end in a float32 linear layer,
 and the (tiny) forward model runs with autocast off.
 """
@@ -92,6 +94,9 @@ class ContrastiveModel(WorldModel):
             raise UserError(f"unknown metric_mode {cfg.metric_mode!r}: use pairs or descriptor")
         if cfg.metric_mode == "descriptor" and not (cfg.metric_weight and cfg.metric_head):
             raise UserError("metric_mode=descriptor needs metric_weight > 0 and a metric_head")
+        if cfg.change_weight < 0 or (cfg.change_weight and cfg.metric_mode != "descriptor"):
+            raise UserError("change_weight (>= 0) needs metric_mode=descriptor, whose head "
+                            "outputs the descriptor whose change it regresses")
         out = cfg.metric_head
         if cfg.metric_mode == "descriptor":  # the head's output is the descriptor itself
             size = SimConfig().image_size  # the frames every encoder takes
@@ -152,6 +157,14 @@ class ContrastiveModel(WorldModel):
         with torch.autocast(latent.device.type, enabled=False):
             return self.metric_head(latent.float())
 
+    def anchored(self) -> WorldModel:
+        """The model with its cost anchored at the observed frames (`AnchoredCost`); needs
+        the descriptor head, whose outputs are the image cost's descriptors."""
+        if self.cfg.metric_mode != "descriptor":
+            raise UserError("plan.anchor_cost needs a descriptor head (model.metric_mode="
+                            "descriptor): the planning cost must be an image cost's descriptor")
+        return AnchoredCost(self)
+
     # ---- training ---------------------------------------------------------------------
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """InfoNCE over in-batch (and cross-rank) negatives, plus the metric term when
@@ -183,21 +196,49 @@ class ContrastiveModel(WorldModel):
                      - self.cost_features(enc.z_next).detach()).pow(2).sum(-1).mean()
             loss = loss + self.cfg.prediction_weight * error
             metrics["prediction"] = error.item()
+        target = self.head_targets(enc.images) if self.cfg.metric_mode == "descriptor" else None
         if self.cfg.metric_weight:
-            metric = (self.descriptor_loss(enc, z_pred) if self.cfg.metric_mode == "descriptor"
+            metric = (self.descriptor_loss(enc, z_pred, target) if target is not None
                       else self.metric_loss(enc.z_frames, enc.images))
             loss = loss + self.cfg.metric_weight * metric
             metrics["metric"] = metric.item()
+        if self.cfg.change_weight:
+            change = self.change_loss(enc, target)
+            loss = loss + self.cfg.change_weight * change
+            metrics["change"] = change.item()
         return loss, metrics
 
-    def descriptor_loss(self, enc: Encoded, z_pred: Tensor) -> Tensor:
-        """Mean squared error of the head's output against the descriptor φ of `metric_cost`
-        (per entry, φ √D: for sw the projections' quantiles in image units), for every
-        encoded frame and, from the forward model's prediction, for every row's next frame:
-        the planner then compares predicted descriptors, whose distance is the cost (sw: the
-        sliced Wasserstein distance), and the prediction is trained in exactly that space."""
-        phi = self._descriptors(enc.images)
-        target = phi * math.sqrt(phi.shape[1])
+    def change_loss(self, enc: Encoded, target: Tensor) -> Tensor:
+        """The head's squared error on the change of the descriptor a drag makes, over the
+        change's own mean square (1 = no better than predicting no change): for the
+        prediction, h(f(z_t, a)) - h(z_t), and for the encoded next frame, h(z_{t+1}) -
+        h(z_t), against φ(o_{t+1}) - φ(o_t). `descriptor_loss` fits whole descriptors, whose
+        spread across the data dwarfs what one drag changes; measured on a quick run, its
+        predicted changes were 2.6 times further from the true ones than no change at all.
+
+        The latents are detached: the term trains the head and the forward model, not the
+        encoder. From scratch its gradient into the encoder kept InfoNCE from starting
+        (test accuracy 0.01 after an epoch, against 0.41); fine-tuning a quick run with the encoder
+        frozen ranked the drags as well as with it trained (ρ 0.745 against 0.748)."""
+        z_t, z_next = enc.state_of_rows(enc.z_t).detach(), enc.z_next.detach()
+        true = target[enc.frame_next] - target[enc.state_of_rows(enc.frame_t)]
+        h_now = self.cost_features(z_t)
+        error = ((self.cost_features(self.predict(z_t, enc.action)) - h_now - true).pow(2).mean()
+                 + (self.cost_features(z_next) - h_now - true).pow(2).mean()) / 2
+        return error / true.pow(2).mean().clamp_min(METRIC_EPS)
+
+    def head_targets(self, images: Tensor) -> Tensor:
+        """What the head regresses for uint8 frames (N, H, W, 3): the descriptor φ of
+        `metric_cost`, per entry φ √D (for sw the projections' quantiles in image units), so
+        that the squared distance of two targets is the cost (sw: sliced Wasserstein)."""
+        phi = self._descriptors(images)
+        return phi * math.sqrt(phi.shape[1])
+
+    def descriptor_loss(self, enc: Encoded, z_pred: Tensor, target: Tensor) -> Tensor:
+        """Mean squared error of the head's output against `head_targets`, for every encoded
+        frame and, from the forward model's prediction, for every row's next frame: the
+        planner then compares predicted descriptors, whose distance is the cost, and the
+        prediction is trained in exactly that space."""
         frames = (self.cost_features(enc.z_frames) - target).pow(2).mean()
         nexts = (self.cost_features(z_pred) - target[enc.frame_next]).pow(2).mean()
         return frames + nexts
@@ -271,6 +312,52 @@ class ContrastiveModel(WorldModel):
             negatives.append((z_next, sibling))
         return Encoded(z[:B], z_next, action.flatten(0, 1), ids[:B], ids[B:], state, z,
                        torch.cat((obs, next_obs.flatten(0, 1))), negatives)
+
+
+class AnchoredCost(WorldModel):
+    """A descriptor-head model planning with its cost anchored at the observed frames.
+
+    A latent is [z, o]: the model's z and the offset o = φ(frame) − h(z), the exact
+    descriptor of the observed frame minus the head's estimate. A prediction moves z and keeps
+    o, and the cost compares h(z) + o. For an observed frame that is φ itself, so the current
+    and goal frames enter the cost exactly (the goal's cost is the image cost's); for a
+    prediction it is φ(o_t) + h(f(z_t, a)) − h(z_t): the current descriptor plus the change the
+    model predicts. Without the anchor, the head's error on the current and goal frames (15%
+    of the descriptors' spread, quick) sets where the planner believes the goal is; the
+    change term (`change_weight`) trains exactly the change that is left to learn.
+    """
+
+    def __init__(self, model: ContrastiveModel) -> None:
+        super().__init__(model.cfg)
+        self.model = model
+        self.z_dim = model.cfg.z_dim
+
+    def encode(self, obs_uint8: Tensor) -> Tensor:
+        """(B, 64, 64, 3) uint8 -> (B, z_dim + D): z and its offset, float32."""
+        z = self.model.encode(obs_uint8).float()
+        offset = self.model.head_targets(obs_uint8) - self.model.cost_features(z)
+        return torch.cat((z, offset), dim=-1)
+
+    def _split(self, latent: Tensor) -> tuple[Tensor, Tensor]:
+        return latent[..., :self.z_dim], latent[..., self.z_dim:]
+
+    def predict(self, latent: Tensor, action: Tensor) -> Tensor:
+        """z one step on under the model's dynamics; the offset carried unchanged."""
+        z, offset = self._split(latent)
+        return torch.cat((self.model.predict(z, action), offset.float()), dim=-1)
+
+    def project(self, latent: Tensor) -> Tensor:
+        """The model's projection of z; the offset unchanged."""
+        z, offset = self._split(latent)
+        return torch.cat((self.model.project(z).float(), offset.float()), dim=-1)
+
+    def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
+        """Squared distance of h(z) + o between latents (B, ...) and a goal (1 or B rows)."""
+        return (self._cost(latent) - self._cost(goal)).pow(2).sum(-1)
+
+    def _cost(self, latent: Tensor) -> Tensor:
+        z, offset = self._split(latent)
+        return self.model.cost_features(z) + offset.float()
 
 
 @dataclass

@@ -10,7 +10,9 @@ bench/bench_plan.py). The goal is encoded once per episode (`set_goal`).
 Horizon H > 1 (beyond the paper): sequences of H actions are rolled through `predict` H times (still
 one batched call per step) and scored by the distance of the LAST predicted latent to the goal; the
 first action of the best sequence is executed (receding horizon). With `plan.noop_candidate` the
-zero action competes too, scored by the current latent itself. The search is a registered optimizer
+zero action competes too, scored by the current latent itself. With `plan.anchor_cost` the
+planner plans with `model.anchored()`: the current and goal frames enter the cost exactly, and
+only the change a drag makes is predicted. The search is a registered optimizer
 (plan.optimizers: "random" shooting, "cem", or a plugin's); at H = 1 it is always the paper's random
 shooting. Picks for later actions are drawn on the current rope mask.
 """
@@ -39,6 +41,8 @@ class MPCPlanner:
                             f"{', '.join(OPTIMIZERS.names())}")
         if plan.optimizer == "cem" and not 1 <= plan.cem_elites <= plan.candidates:
             raise UserError("plan.cem_elites must be between 1 and plan.candidates")
+        if plan.anchor_cost:  # the cost anchored at the observed frames (PlanConfig)
+            model = model.anchored()
         self.model = model.to(device).eval()
         self.plan = plan
         self.device = device

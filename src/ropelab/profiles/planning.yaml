@@ -8,9 +8,10 @@
 # model's predictions; `pairs` mode regresses pairwise distances on the latent itself instead),
 # same-state branches (at the same number of simulated drags: 200 x 10 states x 4 drags against
 # 800 x 10), planner-collected data (half the trajectories driven by `ours swd`'s planner, the
-# same total), the no-op candidate; and visual_forward planning its predicted images with the
-# sw cost instead of the pixel error. Every row runs the same 30 episodes per goal (the oracles
-# the first 15). Resumable:
+# same total), the no-op candidate; the change term (the head trained on the descriptor change a
+# drag makes) and, sharing its runs, the cost anchored at the observed frames; and
+# visual_forward planning its predicted images with the sw cost instead of the pixel error.
+# Every row runs the same 30 episodes per goal (the oracles the first 15). Resumable:
 #   ropelab reproduce --profile planning --out study-planning
 models:                 # as quick's (not trained here)
   planet:
@@ -55,3 +56,8 @@ study:
                     "model.metric_mode=descriptor",
                     "plan.noop_candidate=true"]
     visual_forward sw: ["model.method=visual_forward", "model.cost=sw"]  # its images, sw cost
+    ours swd change: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
+                      "model.metric_mode=descriptor", "model.change_weight=1.0"]
+    ours swd change anchored: ["model.method=ours", "model.metric_weight=1.0",
+                               "model.metric_head=128", "model.metric_mode=descriptor",
+                               "model.change_weight=1.0", "plan.anchor_cost=true"]
