@@ -176,14 +176,16 @@ def rank_model(model: Any, rs: RankingSet, device: Any) -> dict[str, dict[str, A
         anchored = model.anchored()
     except UserError:
         return out
-    predicted, _ = _model_costs(anchored, rs, device)
+    predicted, _ = _model_costs(anchored, rs, device, true_frames=False)
     out["model_anchored"] = ranking_scores(predicted, rs.true_errors, rs.goal_kind)
     return out
 
 
-def _model_costs(model: Any, rs: RankingSet, device: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(M, K) planning scores of every candidate: from the model's prediction, and from the
-    encoded true next frame."""
+def _model_costs(model: Any, rs: RankingSet, device: Any,
+                 true_frames: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """(M, K) planning scores of every candidate: from the model's prediction, and (unless
+    `true_frames` is off: the M K next frames are most of the work) from the encoded true
+    next frame."""
     import torch
 
     from ropelab.eval.encoding import encode_frames
@@ -191,14 +193,19 @@ def _model_costs(model: Any, rs: RankingSet, device: Any) -> tuple[np.ndarray, n
     z_now = encode_frames(model, rs.images, device, "ranking: states")
     z_goal = encode_frames(model, rs.goal_images, device, "ranking: goals")
     M, K = rs.true_errors.shape
-    z_next = encode_frames(model, rs.next_images.reshape(M * K, *rs.next_images.shape[2:]),
-                           device, "ranking: true next frames")
-    z_next = z_next.reshape(M, K, *z_next.shape[1:])
-    predicted, true = np.empty((M, K)), np.empty((M, K))
+    predicted = np.empty((M, K))
     with torch.inference_mode():
         for m in range(M):
             action = torch.from_numpy(np.ascontiguousarray(rs.actions[m])).to(device)
             z_pred = model.predict_shared(z_now[m:m + 1], action)
             predicted[m] = model.distance(z_pred, z_goal[m:m + 1]).float().cpu().numpy()
+    if not true_frames:
+        return predicted, None
+    z_next = encode_frames(model, rs.next_images.reshape(M * K, *rs.next_images.shape[2:]),
+                           device, "ranking: true next frames")
+    z_next = z_next.reshape(M, K, *z_next.shape[1:])
+    true = np.empty((M, K))
+    with torch.inference_mode():
+        for m in range(M):
             true[m] = model.distance(z_next[m], z_goal[m:m + 1]).float().cpu().numpy()
     return predicted, true

@@ -161,8 +161,7 @@ class ContrastiveModel(WorldModel):
         """The model with its cost anchored at the observed frames (`AnchoredCost`); needs
         the descriptor head, whose outputs are the image cost's descriptors."""
         if self.cfg.metric_mode != "descriptor":
-            raise UserError("plan.anchor_cost needs a descriptor head (model.metric_mode="
-                            "descriptor): the planning cost must be an image cost's descriptor")
+            return super().anchored()  # the base class's error: nothing to anchor
         return AnchoredCost(self)
 
     # ---- training ---------------------------------------------------------------------
