@@ -53,7 +53,7 @@ def test_rank_model_scores_in_range(tiny_dataset, untrained_run, tmp_path):
     assert "model_anchored" not in scores  # ours without a descriptor head: nothing to anchor
 
 
-def test_a_descriptor_head_is_also_ranked_under_the_anchored_cost(tiny_dataset):
+def test_a_learned_change_is_also_ranked_under_the_anchored_cost(tiny_dataset):
     import torch
 
     from ropelab.config import ContrastiveConfig
@@ -68,3 +68,5 @@ def test_a_descriptor_head_is_also_ranked_under_the_anchored_cost(tiny_dataset):
     scores = rank_model(model, rs, torch.device("cpu"))
     assert -1.0 <= scores["model_anchored"]["rho"] <= 1.0
     assert scores["model_anchored"]["regret"] >= 0.0
+    head = build_method("ours", ContrastiveConfig(change_head=16, change_weight=1.0)).eval()
+    assert "model_anchored" in rank_model(head, rs, torch.device("cpu"))  # the change head

@@ -198,3 +198,65 @@ def test_the_change_term_is_relative_to_no_change_and_leaves_the_encoder_alone()
     assert all(p.grad is None for p in model.encoder.parameters())
     assert model.metric_head[-1].weight.grad.abs().sum() > 0
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in model.dynamics.parameters())
+
+
+def test_the_change_head_is_trained_by_the_change_term_on_detached_latents():
+    """change_head: an MLP (z_t, a_t) -> the descriptor change, trained by the change term and
+    needing no metric head. A head that outputs zeros predicts no change and scores exactly 1;
+    a few steps on one batch bring it well below, and the encoder never gets its gradient."""
+    with pytest.raises(UserError, match="change_head"):
+        _model(change_head=32)  # nothing would train it
+    batch = _transitions(8)
+    model = _model(change_head=32, change_weight=1.0)
+    assert model.metric_head is None
+    with torch.no_grad():
+        model.change_head[-1].weight.zero_()
+        model.change_head[-1].bias.zero_()
+    _, metrics = model.loss(batch)
+    assert metrics["change"] == pytest.approx(1.0, rel=1e-5)  # float32 rounding only
+
+    enc = model._encode_transitions(batch)
+    target = model.head_targets(enc.images)
+    opt = torch.optim.Adam(model.change_head.parameters(), lr=1e-2)
+    for _ in range(50):
+        loss = model.change_loss(enc, target)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert all(p.grad is None for p in model.encoder.parameters())
+    assert model.change_loss(enc, target).item() < 0.5  # 8 changes to fit: far below 1
+
+
+def test_info_nce_weight_zero_trains_the_change_head_alone():
+    """info_nce_weight=0, the control of what the contrastive latent adds: only the change
+    head gets a gradient; the encoder and the dynamics stay as initialised."""
+    with pytest.raises(UserError, match="info_nce_weight"):
+        _model(info_nce_weight=0.0)  # nothing left to train
+    model = _model(change_head=16, change_weight=1.0, info_nce_weight=0.0)
+    loss, metrics = model.loss(_transitions(6))
+    loss.backward()
+    assert "accuracy" in metrics and "change" in metrics
+    assert all(p.grad is None for p in model.encoder.parameters())
+    assert all(p.grad is None for p in model.dynamics.parameters())
+    assert all(p.grad is not None for p in model.change_head.parameters())
+
+
+def test_a_change_head_leaves_the_latent_and_the_dynamics_bit_for_bit():
+    """The demo trains ours with a change head beside it and plans the paper's row with the
+    same run: a few optimizer steps with and without the head give equal encoder and dynamics
+    weights (the head is built last and reads detached latents)."""
+    batches = [_transitions(6, seed) for seed in range(3)]
+    weights = []
+    for kw in ({}, {"change_head": 16, "change_weight": 1.0}):
+        model = _model(**kw)
+        opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+        for batch in batches:
+            loss, _ = model.loss(batch)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        weights.append({k: v for k, v in model.state_dict().items()
+                        if not k.startswith("change_head")})
+    plain, with_head = weights
+    assert plain.keys() == with_head.keys()
+    assert all(torch.equal(plain[k], with_head[k]) for k in plain)

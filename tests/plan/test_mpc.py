@@ -215,6 +215,16 @@ def test_the_anchored_cost_is_the_image_cost_on_frames_and_adds_the_predicted_ch
 
     with pytest.raises(UserError, match="anchor_cost"):
         MPCPlanner(build_method("ours"), PlanConfig(anchor_cost=True), resolve_device("cpu"))
+    # a change head predicts the change itself: the score adds its output to the exact φ
+    head = build_method("ours", ContrastiveConfig(change_head=16, change_weight=1.0))
+    planner = MPCPlanner(head, PlanConfig(candidates=8, anchor_cost=True), resolve_device("cpu"))
+    planner.set_goal(goal_image)
+    latent = planner.encode(start)
+    with torch.no_grad():
+        z = head.encode(obs).float()
+        change = head.change_head(torch.cat((z[:1].expand(8, -1), torch.from_numpy(actions)), -1))
+        expected = (phi[:1] + change - phi[1:]).pow(2).sum(-1).numpy()
+    np.testing.assert_allclose(planner.score(latent, actions), expected, rtol=1e-4)
     with pytest.raises(UserError, match="anchor_cost"):
         MPCPlanner(build_method("visual_forward"), PlanConfig(anchor_cost=True),
                    resolve_device("cpu"))

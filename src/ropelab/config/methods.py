@@ -44,6 +44,15 @@ class ContrastiveConfig(MethodConfig):
     # h(z_t) (and h(z_{t+1}) - h(z_t)) against phi(o_{t+1}) - phi(o_t), relative to the change:
     # the planner ranks drags from one state, whose outcomes differ by that change alone
     change_weight: float = key_neutral(0.0)
+    # > 0: a change head of this width, an MLP (z_t, a_t) -> phi(o_{t+1}) - phi(o_t) of
+    # metric_cost's descriptor, trained by the change term on the latents (detached); the
+    # anchored cost (plan.anchor_cost) then predicts a drag's change with it, not through
+    # h(f(z, a)) - h(z). Needs change_weight > 0; no metric head needed
+    change_head: int = key_neutral(0)
+    # weight of InfoNCE itself; 0 (with a change_head and no metric or prediction term) leaves
+    # the encoder and the dynamics at their initialisation: the control that measures what the
+    # contrastive latent adds to the change head
+    info_nce_weight: float = key_neutral(1.0)
     # weight of ||f(z_t, a_t) - z_{t+1}||^2 (the target's gradient stopped; through the metric
     # head if there is one): the planner scores predictions by their distance, so in a shaped
     # metric the prediction's own error is what it pays for

@@ -74,7 +74,7 @@ class ContrastiveModel(WorldModel):
             raise UserError(f"unknown latent_norm {cfg.latent_norm!r}: use none, batch or layer")
         if cfg.metric_weight < 0 or cfg.prediction_weight < 0:
             raise UserError("metric_weight and prediction_weight must be >= 0")
-        if cfg.metric_weight:
+        if cfg.metric_weight or cfg.change_head:  # both regress metric_cost's descriptor
             entry = IMAGE_COSTS.get(cfg.metric_cost)
             if entry.meta.get("descriptor") is None:
                 raise UserError(f"metric_cost {cfg.metric_cost!r} has no descriptor (it is not "
@@ -94,16 +94,30 @@ class ContrastiveModel(WorldModel):
             raise UserError(f"unknown metric_mode {cfg.metric_mode!r}: use pairs or descriptor")
         if cfg.metric_mode == "descriptor" and not (cfg.metric_weight and cfg.metric_head):
             raise UserError("metric_mode=descriptor needs metric_weight > 0 and a metric_head")
-        if cfg.change_weight < 0 or (cfg.change_weight and cfg.metric_mode != "descriptor"):
-            raise UserError("change_weight (>= 0) needs metric_mode=descriptor, whose head "
-                            "outputs the descriptor whose change it regresses")
-        out = cfg.metric_head
-        if cfg.metric_mode == "descriptor":  # the head's output is the descriptor itself
-            size = SimConfig().image_size  # the frames every encoder takes
-            out = self._descriptor(np.zeros((1, size, size, 3), np.uint8)).shape[1]
+        if cfg.change_head < 0 or (cfg.change_head and not cfg.change_weight):
+            raise UserError("change_head (a width) needs change_weight > 0, which trains it")
+        if cfg.change_weight < 0 or (cfg.change_weight and cfg.metric_mode != "descriptor"
+                                     and not cfg.change_head):
+            raise UserError("change_weight (>= 0) needs a change_head or metric_mode="
+                            "descriptor: what predicts the descriptor change it regresses")
+        if cfg.info_nce_weight < 0 or (cfg.info_nce_weight == 0 and not (
+                cfg.change_head and cfg.metric_weight == 0 and cfg.prediction_weight == 0)):
+            raise UserError("info_nce_weight must be >= 0; 0 (an untrained latent) needs a "
+                            "change_head and metric_weight = prediction_weight = 0")
+        out = self._descriptor_size() if cfg.metric_mode == "descriptor" else cfg.metric_head
         self.metric_head = nn.Sequential(
             nn.Linear(cfg.z_dim, cfg.metric_head), nn.LeakyReLU(),
             nn.Linear(cfg.metric_head, out)) if cfg.metric_head else None
+        width = cfg.change_head
+        self.change_head = nn.Sequential(
+            nn.Linear(cfg.z_dim + ACTION_DIM, width), nn.LeakyReLU(),
+            nn.Linear(width, width), nn.LeakyReLU(),
+            nn.Linear(width, self._descriptor_size())) if width else None
+
+    def _descriptor_size(self) -> int:
+        """D, the length of metric_cost's descriptor of the frames every encoder takes."""
+        size = SimConfig().image_size
+        return self._descriptor(np.zeros((1, size, size, 3), np.uint8)).shape[1]
 
     def build_encoder(self) -> nn.Module:
         """g: float (B, 3, 64, 64) images in [0, 1] -> (B, z_dim) float32; a variant with an
@@ -157,10 +171,20 @@ class ContrastiveModel(WorldModel):
         with torch.autocast(latent.device.type, enabled=False):
             return self.metric_head(latent.float())
 
+    def predicted_change(self, latent: Tensor, action: Tensor) -> Tensor:
+        """The descriptor change (B, D), in head_targets' units, that drags (B, 4) make from
+        latents (B, z_dim): the change head's output, or without one the descriptor head's
+        h(f(z, a)) - h(z); float32 with autocast off."""
+        with torch.autocast(latent.device.type, enabled=False):
+            z, a = latent.float(), action.float()
+            if self.change_head is not None:
+                return self.change_head(torch.cat((z, a), dim=-1))
+            return self.cost_features(self.predict(z, a)) - self.cost_features(z)
+
     def anchored(self) -> WorldModel:
         """The model with its cost anchored at the observed frames (`AnchoredCost`); needs
-        the descriptor head, whose outputs are the image cost's descriptors."""
-        if self.cfg.metric_mode != "descriptor":
+        a change head or the descriptor head, which predict the image cost's descriptors."""
+        if self.change_head is None and self.cfg.metric_mode != "descriptor":
             return super().anchored()  # the base class's error: nothing to anchor
         return AnchoredCost(self)
 
@@ -168,9 +192,12 @@ class ContrastiveModel(WorldModel):
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """InfoNCE over in-batch (and cross-rank) negatives, plus the metric term when
         `metric_weight` > 0; metrics {"accuracy": ..., "metric": ...}."""
-        enc = {"sequence": self._encode_sequence, "branch": self._encode_branches,
-               "transition": self._encode_transitions}[self.data_kind](batch)
-        z_pred = self.predict(enc.state_of_rows(enc.z_t), enc.action)
+        encode = {"sequence": self._encode_sequence, "branch": self._encode_branches,
+                  "transition": self._encode_transitions}[self.data_kind]
+        # info_nce_weight 0: the latent and the dynamics stay as initialised, no graph for them
+        with torch.set_grad_enabled(torch.is_grad_enabled() and self.cfg.info_nce_weight > 0):
+            enc = encode(batch)
+            z_pred = self.predict(enc.state_of_rows(enc.z_t), enc.action)
         if self.cfg.negatives == "current":
             cand, cand_frame = enc.z_t, enc.frame_t
         else:
@@ -188,16 +215,19 @@ class ContrastiveModel(WorldModel):
         for extra, extra_mask in enc.negatives:  # local: rotations, same-state branches
             cand = torch.cat((cand, extra))
             mask = torch.cat((mask, extra_mask), dim=1)
-        loss, accuracy = info_nce_with_accuracy(z_pred, enc.z_next, cand, mask)
+        nce, accuracy = info_nce_with_accuracy(z_pred, enc.z_next, cand, mask)
+        loss = self.cfg.info_nce_weight * nce
         metrics = {"accuracy": accuracy.item()}
         if self.cfg.prediction_weight:  # in the planner's space: through the metric head
             error = (self.cost_features(z_pred)
                      - self.cost_features(enc.z_next).detach()).pow(2).sum(-1).mean()
             loss = loss + self.cfg.prediction_weight * error
             metrics["prediction"] = error.item()
-        target = self.head_targets(enc.images) if self.cfg.metric_mode == "descriptor" else None
+        target = (self.head_targets(enc.images)
+                  if self.cfg.metric_mode == "descriptor" or self.cfg.change_weight else None)
         if self.cfg.metric_weight:
-            metric = (self.descriptor_loss(enc, z_pred, target) if target is not None
+            metric = (self.descriptor_loss(enc, z_pred, target)
+                      if self.cfg.metric_mode == "descriptor"
                       else self.metric_loss(enc.z_frames, enc.images))
             loss = loss + self.cfg.metric_weight * metric
             metrics["metric"] = metric.item()
@@ -208,12 +238,15 @@ class ContrastiveModel(WorldModel):
         return loss, metrics
 
     def change_loss(self, enc: Encoded, target: Tensor) -> Tensor:
-        """The head's squared error on the change of the descriptor a drag makes, over the
-        change's own mean square (1 = no better than predicting no change): for the
-        prediction, h(f(z_t, a)) - h(z_t), and for the encoded next frame, h(z_{t+1}) -
-        h(z_t), against φ(o_{t+1}) - φ(o_t). `descriptor_loss` fits whole descriptors, whose
+        """The squared error on the change of the descriptor a drag makes, φ(o_{t+1}) -
+        φ(o_t), over the change's own mean square (1 = no better than predicting no change),
+        averaged over what predicts it: the change head's output (with `change_head`), and
+        with the descriptor head h both the prediction's h(f(z_t, a)) - h(z_t) and the encoded
+        next frame's h(z_{t+1}) - h(z_t). `descriptor_loss` fits whole descriptors, whose
         spread across the data dwarfs what one drag changes; measured on a quick run, its
         predicted changes were 2.6 times further from the true ones than no change at all.
+        Through h and the 8-number f(z, a) the change stayed hard to learn (anchored rank ρ
+        0.72 whatever the width or the dynamics); the change head reads (z_t, a) directly.
 
         The latents are detached: the term trains the head and the forward model, not the
         encoder. From scratch its gradient into the encoder kept InfoNCE from starting
@@ -221,10 +254,15 @@ class ContrastiveModel(WorldModel):
         frozen ranked the drags as well as with it trained (ρ 0.745 against 0.748)."""
         z_t, z_next = enc.state_of_rows(enc.z_t).detach(), enc.z_next.detach()
         true = target[enc.frame_next] - target[enc.state_of_rows(enc.frame_t)]
-        h_now = self.cost_features(z_t)
-        error = ((self.cost_features(self.predict(z_t, enc.action)) - h_now - true).pow(2).mean()
-                 + (self.cost_features(z_next) - h_now - true).pow(2).mean()) / 2
-        return error / true.pow(2).mean().clamp_min(METRIC_EPS)
+        errors = []
+        if self.change_head is not None:
+            errors.append((self.predicted_change(z_t, enc.action) - true).pow(2).mean())
+        if self.cfg.metric_mode == "descriptor":
+            h_now = self.cost_features(z_t)
+            errors.append((self.cost_features(self.predict(z_t, enc.action)) - h_now
+                           - true).pow(2).mean())
+            errors.append((self.cost_features(z_next) - h_now - true).pow(2).mean())
+        return sum(errors) / len(errors) / true.pow(2).mean().clamp_min(METRIC_EPS)
 
     def head_targets(self, images: Tensor) -> Tensor:
         """What the head regresses for uint8 frames (N, H, W, 3): the descriptor φ of
@@ -314,16 +352,16 @@ class ContrastiveModel(WorldModel):
 
 
 class AnchoredCost(WorldModel):
-    """A descriptor-head model planning with its cost anchored at the observed frames.
+    """A contrastive model planning with its cost anchored at the observed frames.
 
-    A latent is [z, o]: the model's z and the offset o = φ(frame) − h(z), the exact
-    descriptor of the observed frame minus the head's estimate. A prediction moves z and keeps
-    o, and the cost compares h(z) + o. For an observed frame that is φ itself, so the current
-    and goal frames enter the cost exactly (the goal's cost is the image cost's); for a
-    prediction it is φ(o_t) + h(f(z_t, a)) − h(z_t): the current descriptor plus the change the
-    model predicts. Without the anchor, the head's error on the current and goal frames (15%
-    of the descriptors' spread, quick) sets where the planner believes the goal is; the
-    change term (`change_weight`) trains exactly the change that is left to learn.
+    A latent is [z, c]: the model's z and c, the descriptor of metric_cost (in head_targets'
+    units). For an observed frame c is the exact φ of the frame, so the current and goal
+    frames enter the cost exactly (the goal's cost is the image cost's); a prediction moves z
+    under the model's dynamics and adds the change the model predicts to c
+    (`ContrastiveModel.predicted_change`), so a candidate scores φ(o_t) + Δ̂(z_t, a) −
+    φ(goal), and the cost compares c alone. Only the change a drag makes is left to learn:
+    without the anchor, the descriptor head's error on the current and goal frames (15% of
+    the descriptors' spread, quick) sets where the planner believes the goal is.
     """
 
     def __init__(self, model: ContrastiveModel) -> None:
@@ -332,31 +370,27 @@ class AnchoredCost(WorldModel):
         self.z_dim = model.cfg.z_dim
 
     def encode(self, obs_uint8: Tensor) -> Tensor:
-        """(B, 64, 64, 3) uint8 -> (B, z_dim + D): z and its offset, float32."""
+        """(B, 64, 64, 3) uint8 -> (B, z_dim + D): z and the frame's descriptor, float32."""
         z = self.model.encode(obs_uint8).float()
-        offset = self.model.head_targets(obs_uint8) - self.model.cost_features(z)
-        return torch.cat((z, offset), dim=-1)
+        return torch.cat((z, self.model.head_targets(obs_uint8).to(z.device)), dim=-1)
 
     def _split(self, latent: Tensor) -> tuple[Tensor, Tensor]:
         return latent[..., :self.z_dim], latent[..., self.z_dim:]
 
     def predict(self, latent: Tensor, action: Tensor) -> Tensor:
-        """z one step on under the model's dynamics; the offset carried unchanged."""
-        z, offset = self._split(latent)
-        return torch.cat((self.model.predict(z, action), offset.float()), dim=-1)
+        """z one step on under the model's dynamics; c plus the change the drag makes."""
+        z, c = self._split(latent)
+        change = self.model.predicted_change(z, action)
+        return torch.cat((self.model.predict(z, action), c.float() + change), dim=-1)
 
     def project(self, latent: Tensor) -> Tensor:
-        """The model's projection of z; the offset unchanged."""
-        z, offset = self._split(latent)
-        return torch.cat((self.model.project(z).float(), offset.float()), dim=-1)
+        """The model's projection of z; the descriptor unchanged."""
+        z, c = self._split(latent)
+        return torch.cat((self.model.project(z).float(), c.float()), dim=-1)
 
     def distance(self, latent: Tensor, goal: Tensor) -> Tensor:
-        """Squared distance of h(z) + o between latents (B, ...) and a goal (1 or B rows)."""
-        return (self._cost(latent) - self._cost(goal)).pow(2).sum(-1)
-
-    def _cost(self, latent: Tensor) -> Tensor:
-        z, offset = self._split(latent)
-        return self.model.cost_features(z) + offset.float()
+        """Squared distance of the descriptors c of latents (B, ...) and a goal (1 or B)."""
+        return (self._split(latent)[1].float() - self._split(goal)[1].float()).pow(2).sum(-1)
 
 
 @dataclass

@@ -1,7 +1,8 @@
 # The README's main job: ours and cfm against the reference controllers on the no-DR goals,
-# Table 1's layout. Sized to finish within ~25 minutes on a 2-core fp32-only CPU (Skylake-SP,
-# estimated) and in ~8 on one with native bf16 (measured); what the smaller budget costs in
-# quality against the earlier 800 x 10 x 5 epochs: docs/results.md ("Profiles").
+# Table 1's layout, and ours's run planned with the learned change (`ours change anchored`).
+# Sized to finish within ~25 minutes on a 2-core fp32-only CPU (Skylake-SP, estimated) and in
+# ~8 on one with native bf16 (measured); what the smaller budget costs in quality against the
+# earlier 800 x 10 x 5 epochs: docs/results.md ("Profiles").
 data:
   trajectories: 500     # 5,000 transitions
   length: 10
@@ -15,7 +16,13 @@ plan:
 eval:
   episodes: 10          # per goal: 50 paired episodes per row
   oracle_candidates: 20 # the oracle's K (it simulates every candidate)
+models:
+  ours:                 # a change head beside ours (docs/training.md, "The change head"): it
+    change_head: 512    # reads detached latents, so ours's encoder, dynamics and row are what
+    change_weight: 1.0  # they are without it (tested); the row below plans with the same run
 study:
   methods: ["ours", "cfm"]
   controllers: ["random", "noop", "oracle"]
   dr: false
+  variants:             # ours's run, planned with the sw cost anchored at the observed frames
+    ours change anchored: ["model.method=ours", "plan.anchor_cost=true"]

@@ -9,8 +9,10 @@
 # same-state branches (at the same number of simulated drags: 200 x 10 states x 4 drags against
 # 800 x 10), planner-collected data (half the trajectories driven by `ours swd`'s planner, the
 # same total), the no-op candidate; the change term (the head trained on the descriptor change a
-# drag makes) and, sharing its runs, the cost anchored at the observed frames; and
-# visual_forward planning its predicted images with the sw cost instead of the pixel error.
+# drag makes) and, sharing its runs, the cost anchored at the observed frames; the change head
+# (an MLP from (z, a) to the descriptor change, planned with the anchored cost: the best row)
+# and its control on an untrained latent; and visual_forward planning its predicted images
+# with the sw cost instead of the pixel error.
 # Every row runs the same 30 episodes per goal (the oracles the first 15). Resumable:
 #   ropelab reproduce --profile planning --out study-planning
 models:                 # as quick's (not trained here)
@@ -41,7 +43,8 @@ study:
   diagnostics: true     # the action-ranking check among them
   seeds: [0, 1, 2]
   single_seed_methods: ["cfm", "visual_forward", "visual_forward sw", "ours sw",
-                        "ours swd branches", "ours swd planner data", "ours swd noop"]
+                        "ours swd branches", "ours swd planner data", "ours swd noop",
+                        "ours change anchored untrained"]
   variants:
     ours swd: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
                "model.metric_mode=descriptor"]
@@ -61,3 +64,8 @@ study:
     ours swd change anchored: ["model.method=ours", "model.metric_weight=1.0",
                                "model.metric_head=128", "model.metric_mode=descriptor",
                                "model.change_weight=1.0", "plan.anchor_cost=true"]
+    ours change anchored: ["model.method=ours", "model.change_head=512", "model.change_weight=1.0",
+                           "plan.anchor_cost=true"]
+    ours change anchored untrained: ["model.method=ours", "model.change_head=512",
+                                     "model.change_weight=1.0", "plan.anchor_cost=true",
+                                     "model.info_nce_weight=0.0"]
