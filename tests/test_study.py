@@ -251,3 +251,15 @@ def test_a_study_with_branches_planner_data_and_latent_oracles(tmp_path_factory)
     md = (study / "report.md").read_text()
     assert "| cfm − cfm latent_oracle |" in md and "| oracle_sw |" in md
     assert "| cfm br |" in md and "| cfm dagger |" in md
+
+
+def test_a_variant_with_its_own_cost_gets_a_latent_oracle_a_search_option_does_not():
+    """plan.anchor_cost changes the distance the latent oracle scores with, so such a
+    variant has its own latent oracle row; plan.noop_candidate only changes the search, so
+    that variant's latent oracle would repeat the row it varies."""
+    from ropelab.study import StudyPlan, resolve_profile
+
+    rows = StudyPlan(resolve_profile("planning")).latent_oracle_rows()
+    assert rows["ours change anchored latent_oracle"] == "ours change anchored"
+    assert "ours swd latent_oracle" in rows and "ours latent_oracle" in rows
+    assert "ours swd noop latent_oracle" not in rows

@@ -28,6 +28,9 @@ from ropelab.data.storage import installed_mujoco, key_view
 from ropelab.plan.controllers import CONTROLLERS
 from ropelab.utils.errors import UserError
 
+# plan settings that change the planner's cost, so that its latent oracle differs too
+COST_PLAN_KEYS = ("plan.anchor_cost=",)
+
 CONDITIONS = ("nodr", "dr")  # without and with domain randomization (Tables 1 and 2)
 
 
@@ -132,11 +135,15 @@ class StudyPlan:
         return {label: tuple(o) for label, o in self.cfg.study.variants.items()}
 
     def latent_oracle_rows(self) -> dict[str, str]:
-        """The latent_oracle row of each method and variant -> that row's label."""
+        """The latent_oracle row of each method and variant -> that row's label. A variant
+        that changes how the planner searches (a `plan.` override other than the cost's
+        `plan.anchor_cost`) scores true next frames as the row it varies does: no row of its
+        own."""
         if not self.cfg.study.latent_oracle:
             return {}
         variants = [label for label, o in self.variant_overrides().items()
-                    if not any(x.startswith("plan.") for x in o)]  # plan-only: the same run
+                    if not any(x.startswith("plan.") and not x.startswith(COST_PLAN_KEYS)
+                               for x in o)]
         return {latent_oracle_label(label): label
                 for label in list(self.cfg.study.methods) + variants}
 
