@@ -16,8 +16,9 @@ without it the loss sits at ln(K+1) and then spikes (docs/training.md, "The cont
 start").
 
 Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = squared L2 in latent
-(with a metric head, between the head's images; `AnchoredCost`, plan.anchor_cost, anchors a
-descriptor head's cost at the observed frames).
+(with a metric head, between the head's images). `AnchoredCost` (plan.anchor_cost) plans with
+the image cost's exact descriptor of the observed frames plus a learned change: the change
+head's (`change_head`, an MLP on (z, a)) or the descriptor head's.
 The loss is computed in float32 whatever the autocast: encoders end in a float32 linear layer,
 and the (tiny) forward model runs with autocast off.
 """
@@ -190,8 +191,9 @@ class ContrastiveModel(WorldModel):
 
     # ---- training ---------------------------------------------------------------------
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
-        """InfoNCE over in-batch (and cross-rank) negatives, plus the metric term when
-        `metric_weight` > 0; metrics {"accuracy": ..., "metric": ...}."""
+        """InfoNCE over in-batch (and cross-rank) negatives, times `info_nce_weight`, plus the
+        prediction, metric and change terms where their weights are > 0; metrics
+        {"accuracy": ..., and "prediction", "metric", "change" for those terms}."""
         encode = {"sequence": self._encode_sequence, "branch": self._encode_branches,
                   "transition": self._encode_transitions}[self.data_kind]
         # info_nce_weight 0: the latent and the dynamics stay as initialised, no graph for them
