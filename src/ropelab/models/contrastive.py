@@ -105,7 +105,11 @@ class ContrastiveModel(WorldModel):
                 cfg.change_head and cfg.metric_weight == 0 and cfg.prediction_weight == 0)):
             raise UserError("info_nce_weight must be >= 0; 0 (an untrained latent) needs a "
                             "change_head and metric_weight = prediction_weight = 0")
-        out = self._descriptor_size() if cfg.metric_mode == "descriptor" else cfg.metric_head
+        d = 0  # D, the descriptor's length, for the frames every encoder takes
+        if cfg.metric_mode == "descriptor" or cfg.change_head:
+            size = SimConfig().image_size
+            d = self._descriptor(np.zeros((1, size, size, 3), np.uint8)).shape[1]
+        out = d if cfg.metric_mode == "descriptor" else cfg.metric_head
         self.metric_head = nn.Sequential(
             nn.Linear(cfg.z_dim, cfg.metric_head), nn.LeakyReLU(),
             nn.Linear(cfg.metric_head, out)) if cfg.metric_head else None
@@ -113,12 +117,7 @@ class ContrastiveModel(WorldModel):
         self.change_head = nn.Sequential(
             nn.Linear(cfg.z_dim + ACTION_DIM, width), nn.LeakyReLU(),
             nn.Linear(width, width), nn.LeakyReLU(),
-            nn.Linear(width, self._descriptor_size())) if width else None
-
-    def _descriptor_size(self) -> int:
-        """D, the length of metric_cost's descriptor of the frames every encoder takes."""
-        size = SimConfig().image_size
-        return self._descriptor(np.zeros((1, size, size, 3), np.uint8)).shape[1]
+            nn.Linear(width, d)) if width else None
 
     def build_encoder(self) -> nn.Module:
         """g: float (B, 3, 64, 64) images in [0, 1] -> (B, z_dim) float32; a variant with an
@@ -172,15 +171,20 @@ class ContrastiveModel(WorldModel):
         with torch.autocast(latent.device.type, enabled=False):
             return self.metric_head(latent.float())
 
-    def predicted_change(self, latent: Tensor, action: Tensor) -> Tensor:
+    def predicted_change(self, latent: Tensor, action: Tensor, predicted: Tensor) -> Tensor:
         """The descriptor change (B, D), in head_targets' units, that drags (B, 4) make from
-        latents (B, z_dim): the change head's output, or without one the descriptor head's
-        h(f(z, a)) - h(z); float32 with autocast off."""
+        latents (B, z_dim), whose predicted next latents `predicted` = f(z, a) the caller has:
+        the change head's output, or without one the descriptor head's h(f(z, a)) - h(z);
+        float32 with autocast off."""
+        if self.change_head is not None:
+            return self._head_change(latent, action)
+        return self.cost_features(predicted) - self.cost_features(latent)
+
+    def _head_change(self, latent: Tensor, action: Tensor) -> Tensor:
+        """The change head's output for latents (B, z_dim) and drags (B, 4), in float32 with
+        autocast off, as the forward model runs."""
         with torch.autocast(latent.device.type, enabled=False):
-            z, a = latent.float(), action.float()
-            if self.change_head is not None:
-                return self.change_head(torch.cat((z, a), dim=-1))
-            return self.cost_features(self.predict(z, a)) - self.cost_features(z)
+            return self.change_head(torch.cat((latent.float(), action.float()), dim=-1))
 
     def anchored(self) -> WorldModel:
         """The model with its cost anchored at the observed frames (`AnchoredCost`); needs
@@ -258,7 +262,7 @@ class ContrastiveModel(WorldModel):
         true = target[enc.frame_next] - target[enc.state_of_rows(enc.frame_t)]
         errors = []
         if self.change_head is not None:
-            errors.append((self.predicted_change(z_t, enc.action) - true).pow(2).mean())
+            errors.append((self._head_change(z_t, enc.action) - true).pow(2).mean())
         if self.cfg.metric_mode == "descriptor":
             h_now = self.cost_features(z_t)
             errors.append((self.cost_features(self.predict(z_t, enc.action)) - h_now
@@ -382,8 +386,9 @@ class AnchoredCost(WorldModel):
     def predict(self, latent: Tensor, action: Tensor) -> Tensor:
         """z one step on under the model's dynamics; c plus the change the drag makes."""
         z, c = self._split(latent)
-        change = self.model.predicted_change(z, action)
-        return torch.cat((self.model.predict(z, action), c.float() + change), dim=-1)
+        z_next = self.model.predict(z, action)
+        change = self.model.predicted_change(z, action, z_next)
+        return torch.cat((z_next, c.float() + change), dim=-1)
 
     def project(self, latent: Tensor) -> Tensor:
         """The model's projection of z; the descriptor unchanged."""

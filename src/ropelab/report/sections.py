@@ -280,8 +280,8 @@ DIAGNOSTICS_TEXT = (
     "the mean per-state Spearman ρ of the planner's score with the true geom error after "
     "each drag and the top-1 regret, with the model's own prediction (rank ρ, regret) and "
     "with the true next frames (true dyn.: the model's cost alone), and for a model with a "
-    "descriptor head its own prediction under the cost anchored at the observed frames "
-    "(anchored: plan.anchor_cost); mean over the row's seeds.\n")
+    "change head or a descriptor head its own prediction under the cost anchored at the "
+    "observed frames (anchored: plan.anchor_cost); mean over the row's seeds.\n")
 
 
 def diagnostics_vs_planning(rows: dict[str, Evaluations],
