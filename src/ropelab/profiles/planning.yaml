@@ -6,13 +6,14 @@
 # The levers, rows of ours: the metric term (from the images alone: a head on the latent
 # regresses the sliced-Wasserstein descriptor of the rope masks, for frames and for the forward
 # model's predictions; `pairs` mode regresses pairwise distances on the latent itself instead),
-# same-state branches (at the same number of simulated drags: 200 x 10 states x 4 drags against
-# 800 x 10), planner-collected data (half the trajectories driven by `ours swd`'s planner, the
-# same total), the no-op candidate; the change term (the head trained on the descriptor change a
-# drag makes) and, sharing its runs, the cost anchored at the observed frames; the change head
-# (an MLP from (z, a) to the descriptor change, planned with the anchored cost: the best row)
-# and its control on an untrained latent; and visual_forward planning its predicted images
-# with the sw cost instead of the pixel error.
+# the no-op candidate; the change term (the head trained on the descriptor change a drag makes)
+# and, sharing its runs, the cost anchored at the observed frames; the change head (an MLP from
+# (z, a) to the descriptor change, planned with the anchored cost: the best row) and its control
+# on an untrained latent; the change head on same-state branches (at the same number of
+# simulated drags: 200 x 10 states x 4 drags against 800 x 10; and its control at the same
+# number of states, 200 x 10 random drags) and on planner-collected data (half the
+# trajectories driven by `ours change anchored`'s planner, the same total); and visual_forward
+# planning its predicted images with the sw cost instead of the pixel error.
 # Every row runs the same 30 episodes per goal (the oracles the first 15). Resumable:
 #   ropelab reproduce --profile planning --out study-planning
 models:                 # as quick's (not trained here)
@@ -42,19 +43,13 @@ study:
   latent_oracle: true   # every trained row also with true dynamics and its own cost
   diagnostics: true     # the action-ranking check among them
   seeds: [0, 1, 2]
-  single_seed_methods: ["cfm", "visual_forward", "visual_forward sw", "ours sw",
-                        "ours swd branches", "ours swd planner data", "ours swd noop",
-                        "ours change anchored untrained"]
+  single_seed_methods: ["cfm", "visual_forward", "visual_forward sw", "ours sw", "ours swd noop",
+                        "ours change anchored untrained", "ours change anchored branches",
+                        "ours change anchored 200 states", "ours change anchored planner data"]
   variants:
     ours swd: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
                "model.metric_mode=descriptor"]
     ours sw: ["model.method=ours", "model.metric_weight=1.0"]
-    ours swd branches: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
-                        "model.metric_mode=descriptor",
-                        "data.trajectories=200", "data.branches=4", "model.branch_negatives=true"]
-    ours swd planner data: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
-                            "model.metric_mode=descriptor",
-                            "data.planner=@ours swd", "data.planner_trajectories=400"]
     ours swd noop: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
                     "model.metric_mode=descriptor",
                     "plan.noop_candidate=true"]
@@ -69,3 +64,14 @@ study:
     ours change anchored untrained: ["model.method=ours", "model.change_head=512",
                                      "model.change_weight=1.0", "plan.anchor_cost=true",
                                      "model.info_nce_weight=0.0"]
+    ours change anchored branches: ["model.method=ours", "model.change_head=512",
+                                    "model.change_weight=1.0", "plan.anchor_cost=true",
+                                    "data.trajectories=200", "data.branches=4",
+                                    "model.branch_negatives=true"]
+    ours change anchored 200 states: ["model.method=ours", "model.change_head=512",
+                                      "model.change_weight=1.0", "plan.anchor_cost=true",
+                                      "data.trajectories=200"]
+    ours change anchored planner data: ["model.method=ours", "model.change_head=512",
+                                        "model.change_weight=1.0", "plan.anchor_cost=true",
+                                        "data.planner=@ours change anchored",
+                                        "data.planner_trajectories=400"]
