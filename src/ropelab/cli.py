@@ -202,7 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "prediction. Writes diagnostics.json, diagnostics.md and scatter.png.")
     p.add_argument("--run", required=True, type=Path, help="run directory of a trained method")
     p.add_argument("--data", required=True, type=Path,
-                   help="data set (train frames fit the probe; test frames are measured)")
+                   help="data set (train frames fit the probe; test frames are diagnosed)")
     p.add_argument("--out", required=True, type=Path, help="output directory")
     from ropelab.config import field_docs
     from ropelab.eval.measures import DiagnoseOptions

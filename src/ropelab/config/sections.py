@@ -109,7 +109,7 @@ class TrainConfig:
     lr: float = 1e-3  # Adam learning rate (paper: 1e-3)
     weight_decay: float = 1e-6  # paper: 1e-6
     grad_clip: float = 20.0  # gradient-norm clip (CFM)
-    warmup_steps: int = 0  # linear lr warm-up from 0 (measured: lengthens the contrastive start)
+    warmup_steps: int = 0  # linear lr warm-up from 0 (delays the contrastive start: training.md)
     seed: int = 0  # training seed: model init and batch order
     device: str = "auto"  # auto (CUDA when present) | cpu | cuda
     precision: str = "auto"  # autocast: auto (bf16 where the hardware runs it) | fp32 | bf16
@@ -133,7 +133,7 @@ class PlanConfig:
     cem_iterations: int = 3  # CEM refinement rounds
     cem_elites: int = 10  # CEM elite count
     actions: int = 20  # actions per episode (paper: 20)
-    precision: str = "auto"  # auto | fp32 | bf16 autocast for planning (bf16: ~4x on this CPU)
+    precision: str = "auto"  # auto | fp32 | bf16 autocast for planning (auto: bf16 where native)
     project_predictions: bool = key_neutral(False)  # predictions onto the encoder's set (not paper)
     # also offer "do nothing": when no candidate's predicted cost beats the current image's
     # (its outcome is known without a model), execute the zero action (VCD's no-op candidate)
@@ -182,7 +182,7 @@ class StudyConfig:
     # "plan.horizon=3", "plan.optimizer=cem"]}. Trained (a run whose model and training
     # settings equal another's is reused) and evaluated like a method, on the same episodes.
     variants: dict[str, tuple[str, ...]] = field(default_factory=dict)
-    diagnostics: bool = False  # also `ropelab diagnose` every run (~20 s each on 2 cores)
+    diagnostics: bool = False  # also `ropelab diagnose` every run (cheap beside its training)
     # Training-set sizes (transitions) of a scaling study: every method also trains on the
     # data set's first N transitions for each N, as the rows "METHOD n=N" (study.plan;
     # the whole data set is the method's own row), with the same epochs, so gradient steps

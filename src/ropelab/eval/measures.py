@@ -85,7 +85,7 @@ class DiagnoseOptions:
     """How many frames and pairs the diagnostics use (caps; a small split gives fewer)."""
 
     probe_frames: int = 2000  # train frames the probe is fitted on
-    test_frames: int = 1000  # test frames measured: whole trajectories, rounded down (>= 1)
+    test_frames: int = 1000  # test frames diagnosed: whole trajectories, rounded down (>= 1)
     pairs: int = 1000  # random pairs for each Spearman correlation, and near pairs wanted
     seed: int = 0  # picks the frames and pairs
     device: str = "auto"  # auto | cpu | cuda

@@ -39,8 +39,8 @@ Design choices and why:
   *under the same belief*, (h', mean of q(s | h', o_goal)), which reduces to the s part since the
   h parts are equal. We do not compare (h', s') with the goal's state encoded from the zero
   belief, (0, s_goal): the term ||h' - 0||^2 does not depend on the goal at all, yet it varies
-  with the candidate action about as much as the goal term does (measured after 80 steps on the
-  tiny data set: std over 100 candidates 0.055 vs 0.062), so it would steer the planner towards
+  with the candidate action about as much as the goal term does (docs/benchmarks.md, "Figures
+  behind code comments"), so it would steer the planner towards
   whatever keeps h' small; and s means different things under different beliefs. To evaluate the
   goal's posterior at h', the latent also carries the frame's 1024-d conv embedding:
   latent = concat(h, s, e) (B, 200 + 30 + 1024); `predict` passes e through unchanged; only

@@ -46,8 +46,9 @@ class MPCPlanner:
         self.model = model.to(device).eval()
         self.plan = plan
         self.device = device
-        # The same autocast as training: bf16 where the hardware runs it (measured ~4x faster
-        # scoring for visual_forward on this CPU); distances come back as float32.
+        # The same autocast as training: bf16 where the hardware runs it natively, where it scores
+        # the candidates several times faster (docs/benchmarks.md, "Figures behind code
+        # comments"); distances come back as float32.
         self.dtype = resolve_precision(plan.precision, device)
         self.goal: Tensor | None = None
         self.last_search: dict[str, float] = {}  # `_trace` of the last plan_sequence

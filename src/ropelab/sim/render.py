@@ -12,8 +12,8 @@ The probe runs in a subprocess so that a broken driver can never hang or crash t
 the choice is written to `os.environ`, so worker processes (spawned) inherit it and skip the
 probe. `LP_NUM_THREADS=0` is set too (unless set): Mesa's llvmpipe then rasterises in the
 calling thread, which is faster for tiny images and does not oversubscribe cores when one
-renderer runs per worker (measured: ~50 ms -> ~1 ms per 64x64 frame together with the
-scene settings below and in scene.py).
+renderer runs per worker; with the scene settings below and in scene.py it makes rendering a
+small part of collection (docs/benchmarks.md, "Collection", "Figures behind code comments").
 """
 
 from __future__ import annotations

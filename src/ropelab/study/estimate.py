@@ -1,12 +1,13 @@
 """How long a study will take on this machine, from a few seconds of calibration.
 
-Why: the same profile takes ~10 minutes on a 2-core CPU with native bf16 (AMX) and several
-times longer on an older fp32-only one, and only the machine itself can tell which it is.
+Why: the same profile takes several times longer on an older fp32-only CPU than on one with
+native bf16 (AMX) (docs/benchmarks.md, "`make demo` wall time per machine"), and only the
+machine itself can tell which it is.
 
-The model is a sum over the study's stages of (units of work) x (unit cost measured here):
+The model is a sum over the study's stages of (units of work) x (unit cost timed here):
 - collect: resets and pick-and-drag transitions (physics), renders; divided over the workers;
 - train: optimizer steps x one step of `ours` at the profile's batch and precision, scaled by
-  each method's step cost relative to `ours` (METHOD_RATIOS, measured with `calibrate(all)`)
+  each method's step cost relative to `ours` (METHOD_RATIOS, from `calibrate(all)`)
   and by the extra frames a variant encodes (rotated negatives), plus the per-epoch validation
   pass;
 - eval: episodes x actions x (an executed action + the controller's choice): a controller's
@@ -14,9 +15,10 @@ The model is a sum over the study's stages of (units of work) x (unit cost measu
   learned method runs H batched planning calls per round of its optimizer (`rounds`);
 - diagnose: the frames it encodes.
 The stages are the study plan's (study.plan), so the estimate prices exactly what runs; a
-method it has no measured cost ratio for is timed directly (`calibrate(methods=...)`).
+method it has no cost ratio for is timed directly (`calibrate(methods=...)`).
 It ignores process start-up beyond a constant per stage, and contention from other jobs, so
-expect about +-25% (docs/benchmarks.md compares estimates with measured studies).
+treat it as a guide: docs/benchmarks.md ("Estimates") shows how far it was off on finished
+studies.
 """
 
 from __future__ import annotations
@@ -37,36 +39,35 @@ from ropelab.utils.errors import UserError
 from ropelab.utils.timing import median_seconds
 
 # Step and planning cost of each method relative to `ours` (train step at batch 128, planning
-# one action at K = 100), per autocast precision. Measured with
-# `python -c "from ropelab.study.estimate import calibrate; print(calibrate(methods=ALL))"` on the
-# 2-core Xeon (AMX-bf16) of docs/benchmarks.md; ratios move less across CPUs than seconds do.
-# visual_forward's fp32 planning ratio is re-measured on the 2-core EPYC (2026-12-18) after
-# `predict_shared` and the evaluation workers' kept heap (29.6); its bf16 one predates both.
+# one action at K = 100), per autocast precision, from
+# `python -c "from ropelab.study.estimate import calibrate; print(calibrate(methods=ALL))"`;
+# ratios move less across CPUs than seconds do, so one table serves every machine. Where each
+# ratio was taken: docs/benchmarks.md, "Figures behind code comments".
 METHOD_RATIOS: dict[str, dict[str, tuple[float, float]]] = {
     "bfloat16": {"ours": (1.0, 1.0), "cfm": (0.8, 0.55), "visual_forward": (1.4, 23.0),
                  "autoencoder": (1.4, 0.6), "planet": (0.5, 0.75)},
     "float32": {"ours": (1.0, 1.0), "cfm": (1.3, 1.1), "visual_forward": (1.05, 30.0),
                 "autoencoder": (1.45, 0.75), "planet": (0.2, 0.5)},
 }
-PARALLEL_EFFICIENCY = 0.85  # 2 collection workers ran 1.71x one (docs/benchmarks.md)
+PARALLEL_EFFICIENCY = 0.85  # two collection workers' scaling (docs/benchmarks.md, "Collection")
 VALIDATION_COST = 0.35  # a forward-only batch costs about this fraction of a training step
 STAGE_OVERHEAD_S = 3.0  # process start-up, model load, figures and files per stage
 # One rotated negative (`rotation_negatives`) costs about this many of the 2B frames a step
 # encodes: its rotation, its encoding and its column of logits. Fitted on one pair of stages of
-# the same study (fp32 EPYC, 2026-12-18: `ours rot64` trained in 998 s against ours's 694 s at
-# B = 128, i.e. 1.44x = 1 + 1.76 * 64 / 256).
+# the same study, `ours rot64` against ours (docs/benchmarks.md, "Figures behind code
+# comments").
 ROTATION_NEGATIVE_COST = 1.76
-# Measured / modelled seconds per kind of stage, fitted on one measured study (the bf16 demo of
-# 2026-12-16 on the 2-core Xeon: collect 64 s vs 42 modelled, train 162 vs 138, eval 168 vs
-# 138): what the unit costs miss (collection's re-drawn unstable resets, checksums and fsyncs;
-# the trainer's data loading and checkpoints; the workers' start-up and model loading). The fp32
-# demo, not used for the fit, is the check (docs/benchmarks.md, "Estimates").
+# Timed / modelled seconds per kind of stage, fitted on one finished study (the bf16 demo on
+# the Xeon: docs/benchmarks.md, "Figures behind code comments"): what the unit costs miss
+# (collection's re-drawn unstable resets, checksums and fsyncs; the trainer's data loading and
+# checkpoints; the workers' start-up and model loading). The fp32 demo, not used for the fit,
+# is the check (docs/benchmarks.md, "Estimates").
 FITTED = {"collect": 1.5, "train": 1.15, "eval": 1.2, "diagnose": 1.0}
 
 
 @dataclass
 class Calibration:
-    """Unit costs measured on this machine (seconds)."""
+    """Unit costs timed on this machine (seconds)."""
 
     reset_s: float  # one random initial shape (130 + 50 physics steps)
     action_s: float  # one pick-and-drag with its settling steps, no render
@@ -247,7 +248,7 @@ def _diagnose_s(stage: Stage, cal: Calibration, simulate: bool = True) -> float:
 
 
 def unpriced_methods(plan: StudyPlan) -> list[str]:
-    """The plan's methods without a measured cost ratio (plugins): `calibrate` times them."""
+    """The plan's methods with no METHOD_RATIOS entry (plugins): `calibrate` times them."""
     ratios = METHOD_RATIOS["float32"]
     return sorted({s.method for s in plan.stages if s.method and s.method not in ratios})
 

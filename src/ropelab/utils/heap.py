@@ -5,7 +5,7 @@ Why: glibc serves every allocation above its mmap threshold (32 MiB at most) wit
 frees hundreds of MB of activations (one bf16 activation of 256 frames x 64 channels x 32 x 32
 is 33 MB), so every step the kernel maps, zeroes and page-faults all of it in again. With
 mmap off (M_MMAP_MAX = 0) and trimming off (M_TRIM_THRESHOLD = -1) freed blocks stay in the
-heap and are reused; measured in bench/bench_train.py (docs/benchmarks.md). This is what
+heap and are reused (bench/bench_train.py; docs/benchmarks.md, "Training throughput"). This is what
 jemalloc or tcmalloc would do, without LD_PRELOAD. The price: the process keeps its peak
 resident memory until it exits, so only long-running, allocation-heavy work (the trainer)
 calls this. Computation is unchanged, bit for bit.
