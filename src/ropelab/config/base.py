@@ -5,7 +5,8 @@ A method's settings are a `MethodConfig` subclass registered by name
 (`register_method_config`, lerobot's `register_subclass` pattern), so parsing a `model:`
 section never imports a model: the built-in methods' settings live in `config.methods`, and
 the model classes are resolved only when a model is built (`ropelab.models.registry`). A
-plugin method (entry-point group `ropelab.methods`) is loaded only when its name is used.
+plugin method (entry-point group `ropelab.methods`) is loaded only when its name is used, by
+the loader every plugin group shares (`ropelab.utils.registry`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Any, TypeVar, get_type_hints
 
 from ropelab.utils.errors import UserError
 from ropelab.utils.log import get_logger
+from ropelab.utils.registry import entry_point_source, entry_points, load_entry_point
 
 log = get_logger(__name__)
 
@@ -83,13 +85,14 @@ def builtin_method_names() -> list[str]:
 
 @functools.cache
 def plugin_entry_points() -> dict[str, metadata.EntryPoint]:
-    """Entry points of `ENTRY_POINT_GROUP` by name; a name taken by a built-in is skipped."""
+    """Entry points of `ENTRY_POINT_GROUP` by name (`utils.registry.entry_points`); a name
+    taken by a built-in is skipped."""
     found: dict[str, metadata.EntryPoint] = {}
-    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name in _BUILTIN or ep.name in found:
-            log.warning("ignoring method %r of %s: the name is taken", ep.name, ep.value)
+    for name, ep in entry_points(ENTRY_POINT_GROUP).items():
+        if name in _BUILTIN:
+            log.warning("ignoring method %r of %s: the name is taken", name, ep.value)
             continue
-        found[ep.name] = ep
+        found[name] = ep
     return found
 
 
@@ -105,15 +108,12 @@ def load_plugin(name: str) -> Any:
     ep = plugin_entry_points().get(name)
     if ep is None:
         raise UserError(f"unknown method {name!r}; known: {', '.join(method_names())}")
-    try:
-        return ep.load()
-    except Exception as e:  # a broken plugin is the user's to fix: say which and why
-        raise UserError(f"method {name!r} ({plugin_source(name)}) failed to load: {e}") from None
+    return load_entry_point("method", ep)
 
 
 def plugin_source(name: str) -> str:
     """"entry point GROUP NAME = VALUE", for messages about a plugin."""
-    return f"entry point {ENTRY_POINT_GROUP} {name} = {plugin_entry_points()[name].value}"
+    return entry_point_source(plugin_entry_points()[name])
 
 
 def method_config_class(name: str) -> type[MethodConfig]:
