@@ -39,8 +39,8 @@ class MPCPlanner:
         if plan.horizon > 1 and plan.optimizer not in OPTIMIZERS:
             raise UserError(f"unknown plan.optimizer {plan.optimizer!r}; known: "
                             f"{', '.join(OPTIMIZERS.names())}")
-        if plan.optimizer == "cem" and not 1 <= plan.cem_elites <= plan.candidates:
-            raise UserError("plan.cem_elites must be between 1 and plan.candidates")
+        if plan.optimizer in OPTIMIZERS:  # its settings, checked at every horizon
+            OPTIMIZERS.get(plan.optimizer).validate(plan)
         if plan.anchor_cost:  # the cost anchored at the observed frames (PlanConfig)
             model = model.anchored()
         self.model = model.to(device).eval()

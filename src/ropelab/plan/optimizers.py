@@ -7,8 +7,10 @@ An optimizer is registered by name (`@OPTIMIZERS.add("cem", rounds=...)`) as a f
 where `score` maps (K, H, 4) sequences to (K,) costs: the model's latent distance for a
 learned planner, the true simulator's geom error for the oracle, so "oracle with CEM"
 differs from a model with CEM only in the model. `rounds(search)` says how many times it calls
-`score` (the cost estimate prices a plan by it). With horizon 1 and no CEM rounds both
-built-ins draw and score exactly the paper's one-step candidates (plan.samplers).
+`score` (the cost estimate prices a plan by it). `validate(plan)`, optional (default: no
+checks), raises a UserError for `PlanConfig` settings the optimizer cannot search with, so the
+planner checks an optimizer's own settings without knowing its name. With horizon 1 and no CEM
+rounds both built-ins draw and score exactly the paper's one-step candidates (plan.samplers).
 """
 
 from __future__ import annotations
@@ -18,11 +20,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ropelab.config import PlanConfig
 from ropelab.plan.samplers import refit_sequences, sample_sequences
+from ropelab.utils.errors import UserError
 from ropelab.utils.registry import Registry
 
 Score = Callable[[np.ndarray], np.ndarray]
-OPTIMIZERS = Registry("planner optimizer", "ropelab.optimizers", required=("rounds",))
+
+
+def no_checks(plan: PlanConfig) -> None:
+    """The default `validate`: an optimizer that reads no settings beyond K and H."""
+
+
+OPTIMIZERS = Registry("planner optimizer", "ropelab.optimizers", required=("rounds",),
+                      defaults={"validate": no_checks})
 
 
 @dataclass(frozen=True)
@@ -48,7 +59,13 @@ def random_shooting(image: np.ndarray, rng: np.random.Generator, search: Search,
     return _best(seqs, score(seqs))
 
 
-@OPTIMIZERS.add("cem", rounds=lambda search: 1 + search.iterations)
+def check_elites(plan: PlanConfig) -> None:
+    """CEM keeps `cem_elites` of the `candidates` sequences of each round."""
+    if not 1 <= plan.cem_elites <= plan.candidates:
+        raise UserError("plan.cem_elites must be between 1 and plan.candidates")
+
+
+@OPTIMIZERS.add("cem", rounds=lambda search: 1 + search.iterations, validate=check_elites)
 def cem(image: np.ndarray, rng: np.random.Generator, search: Search,
         score: Score) -> tuple[np.ndarray, float]:
     """Random shooting, then `iterations` rounds refitted to the `elites` best
