@@ -26,7 +26,7 @@ from torch.utils.data import DataLoader  # noqa: E402
 from bench.common import write_section  # noqa: E402
 from ropelab.config import Config, DataConfig  # noqa: E402
 from ropelab.data.datasets import SequenceDataset, TransitionDataset, collate_batched  # noqa
-from ropelab.data.storage import open_dataset  # noqa: E402
+from ropelab.data.readers import open_dataset  # noqa: E402
 
 BATCH = 128  # paper's batch size
 TARGET = 5000  # transitions/s on one core (module docstring)

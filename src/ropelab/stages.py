@@ -29,13 +29,14 @@ def run_collect(cfg: Config, out: Path, resume: bool = False) -> Path:
 
 def run_verify(data: Path) -> None:
     """Verify every shard; raise UserError listing the problems if any."""
-    from ropelab.data import storage
+    from ropelab.data.layout import read_manifest
+    from ropelab.data.sim_version import describe_simulator
     from ropelab.data.verify import verify
 
     problems = verify(Path(data))
     if problems:
         raise UserError(f"{data}: {len(problems)} problem(s): " + "; ".join(problems))
-    print(f"{data}: ok ({storage.describe_simulator(storage.read_manifest(Path(data)))})")
+    print(f"{data}: ok ({describe_simulator(read_manifest(Path(data)))})")
 
 
 def run_show(data: Path, out: Path, samples: int = 32, seed: int = 0) -> Path:

@@ -12,10 +12,11 @@ import pytest
 import torch
 
 from ropelab.config import Config, DataConfig, SimConfig
-from ropelab.data import storage
 from ropelab.data.collect import (SMALL_DRAG_BAND, collect, draw_branch_actions,
                                   simulate_branches)
 from ropelab.data.datasets import BranchDataset, TransitionDataset, dataset_for
+from ropelab.data.identity import collection_config, config_id
+from ropelab.data.readers import open_dataset
 from ropelab.data.verify import verify
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json
@@ -49,16 +50,16 @@ def test_default_collections_keep_their_bytes_and_ids(tiny_dataset, tiny_config)
                                         "shard_trajectories", "workers", "seed", "dr"}
     assert "branch_transitions" not in m["counts"]["train"]
     cfg = tiny_config(branches=1, branch_small=0.5, planner="", planner_trajectories=0)
-    explicit = storage.collection_config(cfg.sim, cfg.randomization, cfg.data)
-    assert storage.config_id(explicit) == PINNED_TINY_CONFIG_ID
+    explicit = collection_config(cfg.sim, cfg.randomization, cfg.data)
+    assert config_id(explicit) == PINNED_TINY_CONFIG_ID
     assert explicit["data"] == {**m["config"]["data"], "out": cfg.data.out}
     unused = tiny_config(branch_small=0.25, planner_epsilon=0.5)  # shares of features off
-    assert storage.config_id(storage.collection_config(
+    assert config_id(collection_config(
         unused.sim, unused.randomization, unused.data)) == PINNED_TINY_CONFIG_ID
     # a manifest that spells out the new fields at their defaults still has the old identity
     spelled = {**m["config"], "data": {**m["config"]["data"], "branches": 1, "planner": ""}}
-    assert storage.config_id(spelled) == PINNED_TINY_CONFIG_ID
-    assert storage.config_id(storage.collection_config(
+    assert config_id(spelled) == PINNED_TINY_CONFIG_ID
+    assert config_id(collection_config(
         SimConfig(), Config().randomization, DataConfig())) == "091e6fec2216"
 
 
@@ -85,8 +86,8 @@ def test_main_trajectories_are_those_of_a_collection_without_branches(branched, 
 def test_a_branch_with_the_main_action_reproduces_the_main_step(tiny_dataset, branched):
     from ropelab.sim import RopeWorld
 
-    main = storage.open_dataset(tiny_dataset).split("train")
-    split = storage.open_dataset(branched).split("train")
+    main = open_dataset(tiny_dataset).split("train")
+    split = open_dataset(branched).split("train")
     world = RopeWorld()
     try:
         for j, t in [(0, 0), (5, 3), (11, 4)]:
@@ -107,7 +108,7 @@ def test_small_branch_drags_move_the_rope_a_little(tiny_dataset):
     from ropelab.sim import RopeWorld
     from ropelab.sim.actions import sample_actions
 
-    split = storage.open_dataset(tiny_dataset).split("train")
+    split = open_dataset(tiny_dataset).split("train")
     image, state, sim = split.obs(2, 1)[0], split.states(2, 1)[0], SimConfig()
     plain = draw_branch_actions(image, np.random.default_rng(3), 8, 0.0, sim)
     assert np.array_equal(plain, sample_actions(image, np.random.default_rng(3), 8))
@@ -194,7 +195,7 @@ def test_branch_dataset_batches(branched):
     assert torch.equal(batch["obs"], plain["obs"])
     assert torch.equal(batch["action"][:, 0], plain["action"])  # branch 0: the main step
     assert torch.equal(batch["next_obs"][:, 0], plain["next_obs"])
-    split = storage.open_dataset(branched).split("train")
+    split = open_dataset(branched).split("train")
     traj, t = np.divmod(np.array(idx), 5)
     assert np.array_equal(batch["next_obs"][:, 1:].numpy(), split.gather("branch_obs", traj, t))
     assert np.array_equal(batch["action"][:, 1:].numpy(),

@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from ropelab.data import storage
 from ropelab.data.collect import collect
+from ropelab.data.layout import FORMAT
+from ropelab.data.readers import open_dataset
 from ropelab.data.verify import verify
 from ropelab.utils.io import read_json
 
@@ -27,7 +28,7 @@ def test_two_workers_give_the_same_bytes_as_one(dr, tiny_dataset, tiny_dataset_d
 
 def test_manifest_counts_both_units_and_verifies(tiny_dataset):
     m = read_json(tiny_dataset / "manifest.json")
-    assert m["format"] == storage.FORMAT and m["complete"]
+    assert m["format"] == FORMAT and m["complete"]
     assert m["counts"]["train"] == {"trajectories": 12, "transitions": 60}
     assert m["counts"]["test"] == {"trajectories": 4, "transitions": 20}
     assert [e["name"] for e in m["splits"]["train"]["shards"]] == \
@@ -51,7 +52,7 @@ def test_files_are_plain_numpy_with_the_documented_shapes(tiny_dataset):
 def test_stored_states_reproduce_stored_images_and_links(tiny_dataset):
     from ropelab.sim import RopeWorld, rope_mask
 
-    split = storage.open_dataset(tiny_dataset).split("train")
+    split = open_dataset(tiny_dataset).split("train")
     world = RopeWorld()
     try:
         world.set_state(split.states(5, 3)[0])
@@ -71,7 +72,7 @@ def test_stored_states_reproduce_stored_images_and_links(tiny_dataset):
 def test_dr_data_set_stores_a_dr_draw_per_trajectory(tiny_dataset_dr, tiny_dataset, shard_files):
     params = read_json(tiny_dataset_dr / "train" / "shard_00000" / "dr.json")
     assert len(params) == SHARD_TRAJECTORIES and params[0] != params[1]
-    assert storage.open_dataset(tiny_dataset_dr).split("train").dr(1) == params[1]
+    assert open_dataset(tiny_dataset_dr).split("train").dr(1) == params[1]
     assert verify(tiny_dataset_dr) == []
     assert shard_files(tiny_dataset_dr) != shard_files(tiny_dataset)
 

@@ -9,7 +9,9 @@ import shutil
 import pytest
 
 from ropelab.cli import main
-from ropelab.data import storage
+from ropelab.config import config_hash
+from ropelab.data.layout import MANIFEST, read_manifest
+from ropelab.data.sim_version import installed_mujoco
 from ropelab.utils.io import read_json, write_json
 
 OTHER = "3.3.0"  # a release the lock does not install
@@ -30,7 +32,7 @@ def _retag(record_path, release: str) -> None:
 def foreign_data(tiny_dataset, tmp_path):
     data = tmp_path / "foreign"
     shutil.copytree(tiny_dataset, data)
-    _retag(data / storage.MANIFEST, OTHER)
+    _retag(data / MANIFEST, OTHER)
     return data
 
 
@@ -39,13 +41,13 @@ def _errors(capsys) -> str:
 
 
 def test_manifest_records_the_simulator(tiny_dataset):
-    manifest = storage.read_manifest(tiny_dataset)
-    assert manifest["simulator"]["mujoco"] == storage.installed_mujoco()
-    assert manifest["simulator"]["sim_config_id"] == storage.config_hash(manifest["config"]["sim"])
+    manifest = read_manifest(tiny_dataset)
+    assert manifest["simulator"]["mujoco"] == installed_mujoco()
+    assert manifest["simulator"]["sim_config_id"] == config_hash(manifest["config"]["sim"])
 
 
 def test_train_stops_on_another_release_unless_allowed(foreign_data, tmp_path, capsys, caplog):
-    have = storage.installed_mujoco()
+    have = installed_mujoco()
     run = tmp_path / "run"
     code = main(["train", "--method", "cfm", "--data", str(foreign_data), "--out", str(run),
                  *TRAIN])
@@ -83,7 +85,7 @@ def test_eval_and_plan_check_data_and_run(foreign_data, tiny_dataset, tmp_path, 
 def test_verify_prints_the_release(tiny_dataset, foreign_data, capsys):
     assert main(["verify", str(tiny_dataset)]) == 0
     out = capsys.readouterr().out
-    assert f"collected with MuJoCo {storage.installed_mujoco()}" in out and "mismatch" not in out
+    assert f"collected with MuJoCo {installed_mujoco()}" in out and "mismatch" not in out
     assert main(["verify", str(foreign_data)]) == 0  # the shards are intact; it says so
     assert f"MuJoCo {OTHER}" in capsys.readouterr().out
 

@@ -32,7 +32,7 @@ def test_named_goal_matches_sim_goal(small_episodes):
 
 
 def test_random_goal_is_another_test_trajectory(tiny_dataset):
-    from ropelab.data.storage import open_dataset
+    from ropelab.data.readers import open_dataset
 
     eset = make_episode_set(tiny_dataset, EvalConfig(goals=("random",), episodes=4))
     test = open_dataset(tiny_dataset).split("test")

@@ -22,7 +22,7 @@ def test_the_truth_ranks_perfectly_and_its_negation_worst():
 
 
 def test_ranking_set_is_simulated_once_and_reused(tiny_dataset, tmp_path):
-    from ropelab.data.storage import open_dataset
+    from ropelab.data.readers import open_dataset
 
     ds = open_dataset(tiny_dataset)
     first = ranking_set(ds, states=4, candidates=3, seed=0, cache_dir=tmp_path)
@@ -41,7 +41,7 @@ def test_ranking_set_is_simulated_once_and_reused(tiny_dataset, tmp_path):
 def test_rank_model_scores_in_range(tiny_dataset, untrained_run, tmp_path):
     import torch
 
-    from ropelab.data.storage import open_dataset
+    from ropelab.data.readers import open_dataset
     from ropelab.eval.ranking import rank_model
     from ropelab.train.checkpoint import load_model
 
@@ -57,7 +57,7 @@ def test_a_learned_change_is_also_ranked_under_the_anchored_cost(tiny_dataset):
     import torch
 
     from ropelab.config import ContrastiveConfig
-    from ropelab.data.storage import open_dataset
+    from ropelab.data.readers import open_dataset
     from ropelab.eval.ranking import rank_model
     from ropelab.models.registry import build_method
 

@@ -12,8 +12,8 @@ import pytest
 import torch
 
 from ropelab.config import EvalConfig
-from ropelab.data import storage
 from ropelab.data.collect import collect
+from ropelab.data.readers import open_dataset
 from ropelab.data.verify import verify
 from ropelab.plan.collect import (STRAIGHT_GOAL_MARGIN_DEG, angle_distance_deg,
                                   collect_with_planner, straight_goal_angle)
@@ -62,7 +62,7 @@ def test_random_shards_and_test_split_are_the_random_data_sets(planner_data, tin
     assert {k: v for k, v in mine.items() if k not in driven} == \
         {k: v for k, v in random.items() if k not in driven}
     assert all(mine[k] != random[k] for k in driven if not k.endswith("dr.json"))
-    split, plain = (storage.open_dataset(d).split("train") for d in (planner_data, tiny_dataset))
+    split, plain = (open_dataset(d).split("train") for d in (planner_data, tiny_dataset))
     rows = np.arange(8, 12)  # the same resets: the goal is drawn without moving the start
     assert np.array_equal(split.obs(rows, 0), plain.obs(rows, 0))
     m = read_json(planner_data / "manifest.json")
@@ -100,7 +100,7 @@ def test_no_goal_is_an_evaluation_goal(planner_data, tiny_dataset):
     goals, links = read_json(d / "goals.json"), np.load(d / "goal_links.npy")
     images, states = np.load(d / "goal_obs.npy"), np.load(d / "goal_states.npy")
     named = straight_goal_angles().values()
-    test = storage.open_dataset(planner_data).split("test")
+    test = open_dataset(planner_data).split("test")
     test_links = test.links(np.arange(test.n_trajectories)).reshape(-1, 25, 2)
     test_states = test.states(np.arange(test.n_trajectories)).reshape(-1, states.shape[-1])
     for goal, link in zip(goals, links):

@@ -42,7 +42,7 @@ def test_png_goal_and_dataset_start(untrained_plan_run, tiny_dataset, tmp_path):
     assert (out / "strip.png").is_file() and (out / "trajectory.gif").is_file()
     assert not (out / "errors.json").exists()  # a PNG goal has no known state
     frames = np.load(out / "frames.npy")
-    from ropelab.data.storage import open_dataset
+    from ropelab.data.readers import open_dataset
 
     np.testing.assert_array_equal(frames[0], open_dataset(tiny_dataset).split("test").obs(1, 0)[0])
 

@@ -18,7 +18,7 @@ history.
 
 Who chooses the drags: random sampling, or a `Policy` (the hook planner-driven data plugs
 into, ropelab.plan.collect: this layer imports no planner). A `PolicySpec` is picklable; each
-worker turns it into its policy once, for the shards `storage.planner_driven` names; every
+worker turns it into its policy once, for the shards `planner_driven` names; every
 other shard is the random shard it always was.
 
 Determinism: shard `i` of split `s` is a pure function of (config, `child_seed(seed, s, i)`);
@@ -26,7 +26,7 @@ trajectory `j` of the shard uses `child_seed(shard_seed, j)`. A worker keeps one
 (one renderer) for all its shards; `reset` restores everything a trajectory depends on. So
 the bytes do not depend on the worker count or on which worker made which shard.
 
-Crash safety: a shard is written into a temporary directory, verified and renamed (storage.
+Crash safety: a shard is written into a temporary directory, verified and renamed (shards.
 write_shard); the manifest is rewritten atomically after every finished shard. A SIGKILL
 therefore loses at most the shards in flight, and `--resume` checks the finished shards'
 checksums, re-does the rest and refuses a different config.
@@ -48,7 +48,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from ropelab.config import Config, DataConfig, RandomizationConfig, SimConfig, from_dict
-from ropelab.data import storage
+from ropelab.data.identity import check_config_match, collection_config, config_id
+from ropelab.data.layout import (DTYPES, FORMAT, MANIFEST, PLANNER_POLICY, SHARD_META, SPLITS,
+                                 branch_count, planner_driven, read_manifest, shard_name,
+                                 write_manifest)
+from ropelab.data.shards import check_shard, make_temp_shard, remove_temp_shards, write_shard
+from ropelab.data.sim_version import check_simulator, simulator_record
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json
 from ropelab.utils.seeding import child_seed, make_rng
@@ -119,7 +124,7 @@ def plan_shards(data: DataConfig) -> list[tuple[str, int, int]]:
 
 def shard_seed(seed: int, split: str, index: int) -> int:
     """The seed that alone decides shard `index` of `split`."""
-    return child_seed(seed, storage.SPLITS.index(split), index)
+    return child_seed(seed, SPLITS.index(split), index)
 
 
 def make_world(sim: SimConfig, randomization: RandomizationConfig | None):
@@ -172,8 +177,8 @@ def collect_shard(world: Any, sim: SimConfig, length: int, n: int, seed: int,
 
     progress: a callable told `length` after each trajectory (the progress bar), or None.
     branches: B, drags simulated from each o_t (t < T): a_t and B - 1 counterfactual ones
-    (storage.BRANCH_ARRAYS). policy: who chooses a_t (None: random sampling); with one the
-    arrays include storage.PLANNER_ARRAYS.
+    (layout.BRANCH_ARRAYS). policy: who chooses a_t (None: random sampling); with one the
+    arrays include layout.PLANNER_ARRAYS.
     """
     from ropelab.sim.actions import sample_actions
 
@@ -225,7 +230,7 @@ def _put(extra: dict[str, np.ndarray], name: str, lead: tuple[int, ...], j: int,
     """extra[name][j] (or [j, t]) = value, allocating extra[name] (`lead` + value's shape)."""
     value = np.asarray(value)
     if name not in extra:
-        extra[name] = np.empty((*lead, *value.shape), storage.DTYPES[name])
+        extra[name] = np.empty((*lead, *value.shape), DTYPES[name])
     extra[name][j if t is None else (j, t)] = value
 
 
@@ -248,26 +253,26 @@ def produce_shard(world: Any, cfg_dict: dict[str, Any], root: Path, task: tuple[
                   ) -> dict[str, Any]:
     """Collect, write, verify and rename one shard; its manifest entry.
 
-    get_policy: gives the policy of a planner-driven shard (`storage.planner_driven`),
+    get_policy: gives the policy of a planner-driven shard (`planner_driven`),
     called only for one; None where the collection has none.
     """
     split, index, n = task
     sim = from_dict(SimConfig, cfg_dict["sim"])
     data = from_dict(DataConfig, cfg_dict["data"])
     seed = shard_seed(data.seed, split, index)
-    driven = storage.planner_driven(cfg_dict["data"], split, index)
-    name = storage.shard_name(index)
-    tmp = storage.make_temp_shard(root / split, name)
+    driven = planner_driven(cfg_dict["data"], split, index)
+    name = shard_name(index)
+    tmp = make_temp_shard(root / split, name)
     try:
         arrays, dr, seeds, goals = collect_shard(
             world, sim, data.length, n, seed, progress, data.branches, data.branch_small,
             get_policy() if driven else None)
         entry = {"name": name, "index": index, "seed": seed, "trajectories": n,
-                 "trajectory_seeds": seeds, "config_id": storage.config_id(cfg_dict),
+                 "trajectory_seeds": seeds, "config_id": config_id(cfg_dict),
                  "state_size": int(arrays["states"].shape[-1])}
         if driven:
-            entry["policy"] = storage.PLANNER_POLICY
-        return storage.write_shard(tmp, root / split / name, arrays, dr, entry, goals)
+            entry["policy"] = PLANNER_POLICY
+        return write_shard(tmp, root / split / name, arrays, dr, entry, goals)
     except BaseException:  # an exception (not a kill): leave no temporary directory behind
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -354,9 +359,9 @@ def _new_manifest(cfg_dict: dict[str, Any], plan: list[tuple[str, int, int]]) ->
     import ropelab
 
     data, sim = cfg_dict["data"], cfg_dict["sim"]
-    b = storage.branch_count(data) - 1
+    b = branch_count(data) - 1
     counts, splits = {}, {}
-    for split in storage.SPLITS:
+    for split in SPLITS:
         n = sum(t[2] for t in plan if t[0] == split)
         counts[split] = {"trajectories": n, "transitions": n * data["length"]}
         if b:
@@ -368,9 +373,9 @@ def _new_manifest(cfg_dict: dict[str, Any], plan: list[tuple[str, int, int]]) ->
         seeds["branches"] = f"make_rng(trajectory seed, {BRANCH_STREAM})"
     if "planner" in cfg_dict:
         seeds["goals"] = f"make_rng(trajectory seed, {GOAL_STREAM})"
-    return {"format": storage.FORMAT, "complete": False, "config": cfg_dict,
-            "config_id": storage.config_id(cfg_dict),
-            "simulator": storage.simulator_record(sim),
+    return {"format": FORMAT, "complete": False, "config": cfg_dict,
+            "config_id": config_id(cfg_dict),
+            "simulator": simulator_record(sim),
             "versions": {"ropelab": ropelab.__version__, "mujoco": version("mujoco"),
                          "numpy": np.__version__, "python": sys.version.split()[0]},
             "seeds": seeds,
@@ -382,14 +387,14 @@ def _finished(root: Path, manifest: dict[str, Any], task: tuple[str, int, int]
               ) -> dict[str, Any] | None:
     """The entry of a finished, intact shard for `task` (manifest or shard.json), else None."""
     split, index, n = task
-    path = root / split / storage.shard_name(index)
+    path = root / split / shard_name(index)
     candidates = [e for e in manifest["splits"][split]["shards"] if e["index"] == index]
-    if not candidates and (path / storage.SHARD_META).is_file():
+    if not candidates and (path / SHARD_META).is_file():
         # renamed into place but killed before the manifest update
-        candidates = [read_json(path / storage.SHARD_META)]
+        candidates = [read_json(path / SHARD_META)]
     for entry in candidates:
         ok = entry.get("trajectories") == n and entry.get("config_id") == manifest["config_id"]
-        if ok and not storage.check_shard(path, entry, {**manifest,
+        if ok and not check_shard(path, entry, {**manifest,
                                                         "state_size": entry["state_size"]}):
             return entry
     return None
@@ -400,7 +405,7 @@ def _record(root: Path, manifest: dict[str, Any], split: str, entry: dict[str, A
     manifest["splits"][split]["shards"] = sorted([*shards, entry], key=lambda e: e["index"])
     if manifest["state_size"] is None:
         manifest["state_size"] = entry["state_size"]
-    storage.write_manifest(root, manifest)
+    write_manifest(root, manifest)
 
 
 def _prepare(cfg_dict: dict[str, Any], out: Path, resume: bool, plan: list
@@ -413,20 +418,20 @@ def _prepare(cfg_dict: dict[str, Any], out: Path, resume: bool, plan: list
         raise UserError(f"--out {out} is not empty; pass --resume to continue a collection "
                         "there, or choose a new directory")
     if has_content:
-        manifest = storage.read_manifest(out)
-        storage.check_config_match(manifest, cfg_dict, out)
+        manifest = read_manifest(out)
+        check_config_match(manifest, cfg_dict, out)
         # no override here: one data set must not hold shards of two physics
-        storage.check_simulator(manifest, out / storage.MANIFEST)
+        check_simulator(manifest, out / MANIFEST)
         manifest["config"] = cfg_dict  # same identity; records e.g. this run's worker count
         done = {(t[0], t[1]): e for t in plan if (e := _finished(out, manifest, t))}
     else:
         manifest, done = _new_manifest(cfg_dict, plan), {}
     try:
         out.mkdir(parents=True, exist_ok=True)
-        for split in storage.SPLITS:
+        for split in SPLITS:
             (out / split).mkdir(exist_ok=True)
-            storage.remove_temp_shards(out / split)
-        for split in storage.SPLITS:
+            remove_temp_shards(out / split)
+        for split in SPLITS:
             manifest["splits"][split]["shards"] = sorted(
                 [e for (s, _), e in done.items() if s == split], key=lambda e: e["index"])
             for stale in (out / split).glob("shard_*"):
@@ -435,7 +440,7 @@ def _prepare(cfg_dict: dict[str, Any], out: Path, resume: bool, plan: list
         if done and manifest["state_size"] is None:
             manifest["state_size"] = next(iter(done.values()))["state_size"]
         manifest["complete"] = False
-        storage.write_manifest(out, manifest)
+        write_manifest(out, manifest)
     except OSError as e:
         raise UserError(f"cannot write to {out}: {e.strerror or e}") from None
     return manifest, [t for t in plan if (t[0], t[1]) not in done]
@@ -457,7 +462,7 @@ def collect(cfg: Config, out: Path, resume: bool = False, policy: PolicySpec | N
                         if cfg.data.planner else "a policy needs data.planner (its run)")
     out = Path(out)
     data = cfg.data
-    cfg_dict = storage.collection_config(cfg.sim, cfg.randomization, data)
+    cfg_dict = collection_config(cfg.sim, cfg.randomization, data)
     cfg_dict["data"]["out"] = str(out)  # where it was written (not part of the identity)
     if policy is not None:
         cfg_dict["planner"] = policy.record
@@ -498,7 +503,7 @@ def collect(cfg: Config, out: Path, resume: bool = False, policy: PolicySpec | N
     finally:
         bar.close()
     manifest["complete"] = True
-    storage.write_manifest(out, manifest)
+    write_manifest(out, manifest)
     seconds = time.perf_counter() - t0
     print(f"collected {n_traj} trajectories = {n_trans} transitions into {out} "
           f"({todo_trans} new transitions in {seconds:.1f} s, "

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from ropelab.data.storage import SplitArrays, open_dataset
+from ropelab.data.readers import SplitArrays, open_dataset
 from ropelab.utils.errors import UserError
 
 OBS_SIZE = 64  # models take 64x64 RGB observations (docs/paper.md §1)

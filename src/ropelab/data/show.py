@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ropelab.config import SimConfig
-from ropelab.data.storage import open_dataset
+from ropelab.data.readers import open_dataset
 from ropelab.task import goal_label, shaped_goals
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write

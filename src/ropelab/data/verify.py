@@ -11,7 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ropelab.data import storage
+from ropelab.data.identity import config_id
+from ropelab.data.layout import MANIFEST, SPLITS, read_manifest
+from ropelab.data.shards import check_shard
 from ropelab.utils.errors import UserError
 
 
@@ -19,23 +21,23 @@ def verify(root: Path) -> list[str]:
     """Readable problems with data set `root` (empty list = every shard is intact)."""
     root = Path(root)
     try:
-        manifest = storage.read_manifest(root)
+        manifest = read_manifest(root)
     except UserError as e:
         return [str(e)]
     try:
         return _check(root, manifest)
     except (KeyError, TypeError, AttributeError) as e:
-        return [f"{root / storage.MANIFEST}: malformed manifest ({type(e).__name__}: {e})"]
+        return [f"{root / MANIFEST}: malformed manifest ({type(e).__name__}: {e})"]
 
 
 def _check(root: Path, manifest: dict) -> list[str]:
     problems = []
-    if storage.config_id(manifest["config"]) != manifest["config_id"]:
-        problems.append(f"{root / storage.MANIFEST}: config does not match its config_id")
+    if config_id(manifest["config"]) != manifest["config_id"]:
+        problems.append(f"{root / MANIFEST}: config does not match its config_id")
     if not manifest.get("complete"):
         problems.append(f"{root}: collection incomplete; finish it with `ropelab collect "
                         "--resume` and the same flags")
-    for split in storage.SPLITS:
+    for split in SPLITS:
         info = manifest["splits"][split]
         shards = info["shards"]
         indices = sorted(e["index"] for e in shards)
@@ -49,7 +51,7 @@ def _check(root: Path, manifest: dict) -> list[str]:
             problems.append(f"{root / split}: shards hold {n} trajectories, manifest counts "
                             f"{manifest['counts'][split]['trajectories']}")
         for entry in shards:
-            problems += storage.check_shard(root / split / entry["name"], entry, manifest)
+            problems += check_shard(root / split / entry["name"], entry, manifest)
         listed = {e["name"] for e in shards}
         for extra in sorted((root / split).glob("shard_*")):
             if extra.name not in listed:

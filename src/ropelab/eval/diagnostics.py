@@ -49,8 +49,8 @@ import torch
 from torch import Tensor
 
 from ropelab.config import SimConfig
-from ropelab.data import storage
-from ropelab.data.storage import SplitArrays
+from ropelab.data.readers import SplitArrays, open_dataset
+from ropelab.data.sim_version import check_dataset_simulator
 from ropelab.eval.encoding import encode_frames, pair_distances, predict_latents
 from ropelab.eval.measures import MIN_PROBE_FRAMES, DiagnoseOptions
 from ropelab.eval.ranking import image_cost_scores, rank_model, ranking_set
@@ -193,8 +193,8 @@ def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None =
     options.check()
     run, data, out = Path(run), Path(data), Path(out)
     checkpoint = resolve(run)
-    dataset = storage.open_dataset(data)
-    storage.check_dataset_simulator(data, allow_sim_mismatch)
+    dataset = open_dataset(data)
+    check_dataset_simulator(data, allow_sim_mismatch)
     check_run_simulator(run, allow_sim_mismatch)
     splits = {name: dataset.split(name) for name in ("train", "test")}
     for name, arrays in splits.items():

@@ -142,7 +142,7 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
     test states belong to the data set's model. `randomization` (the DR ranges, used only with
     `eval_cfg.dr`) defaults to the data set's ranges, else RandomizationConfig().
     """
-    from ropelab.data.storage import open_dataset
+    from ropelab.data.readers import open_dataset
     from ropelab.sim import RopeWorld, goal as named_goal
     from ropelab.sim.randomize import draw_dr
 

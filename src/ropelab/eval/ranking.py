@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ropelab.data.storage import Dataset
+from ropelab.data.readers import Dataset
 from ropelab.eval.stats import spearman
 from ropelab.task import IMAGE_COSTS, geom_errors
 from ropelab.utils.errors import UserError

@@ -37,7 +37,7 @@ import numpy as np
 import torch
 
 from ropelab.config import Config, PlanConfig, SimConfig, from_dict, to_dict
-from ropelab.data import storage
+from ropelab.data.identity import recorded
 from ropelab.data.collect import GOAL_STREAM, PolicySpec, TrajectoryGoal, collect
 from ropelab.plan.mpc import MPCPlanner
 from ropelab.task import PAPER_GOALS, straight_goal_angles
@@ -157,7 +157,7 @@ def planner_spec(cfg: Config) -> PolicySpec:
     plan = planning_config(cfg.plan)
     planner = load_planner(run, plan)
     sha = sha256_file(checkpoint)
-    settings = {k: v for k, v in storage.recorded(plan).items() if k != "actions"}
+    settings = {k: v for k, v in recorded(plan).items() if k != "actions"}
     record = {"run": str(run), "checkpoint": checkpoint.name, "sha256": sha,
               "method": planner.model.cfg.method, "plan": settings, "device": "cpu",
               "torch": torch.__version__}

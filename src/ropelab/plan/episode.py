@@ -27,7 +27,7 @@ import numpy as np
 from PIL import Image
 
 from ropelab.config import Config, SimConfig, to_dict
-from ropelab.data import storage
+from ropelab.data.sim_version import check_dataset_simulator
 from ropelab.plan.controllers import load_run_planner
 from ropelab.sim.draw import error_plot, save_gif, save_png, strip
 from ropelab.sim.world import RopeWorld
@@ -62,7 +62,7 @@ def read_goal_image(path: Path, size: int) -> np.ndarray:
 def parse_start(start: str, sim: SimConfig) -> tuple[SimConfig, np.ndarray, dict | None]:
     """(sim config, start state, DR params) for "SEED" or "DATASET:INDEX"."""
     if ":" in start:
-        from ropelab.data.storage import open_dataset
+        from ropelab.data.readers import open_dataset
 
         root, _, index_text = start.rpartition(":")
         try:
@@ -98,7 +98,7 @@ def plan_episode(cfg: Config, run: Path, goal: str, start: str, out: Path,
     resolve(run)  # before any simulation: a run without a checkpoint is a UserError
     check_run_simulator(run, allow_sim_mismatch)
     if ":" in start:
-        storage.check_dataset_simulator(Path(start.rpartition(":")[0]), allow_sim_mismatch)
+        check_dataset_simulator(Path(start.rpartition(":")[0]), allow_sim_mismatch)
     is_named = goal in shaped_goals()
     if not is_named and not (goal.lower().endswith(".png") or Path(goal).exists()):
         raise UserError(f"unknown goal {goal!r}: use {', '.join(shaped_goals())} or a path to "

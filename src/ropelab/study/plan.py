@@ -24,7 +24,8 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from ropelab.config import Config, apply_overrides, config_hash
-from ropelab.data.storage import installed_mujoco, key_view
+from ropelab.data.identity import key_view
+from ropelab.data.sim_version import installed_mujoco
 from ropelab.plan.controllers import CONTROLLERS
 from ropelab.utils.errors import UserError
 
@@ -174,7 +175,7 @@ class StudyPlan:
             self.cfg.data, dr=condition == "dr"))
 
     def data_path(self, condition: str, cfg: Config | None = None) -> str:
-        """Named by a hash of what decides its bytes (`storage.key_view`: not the worker
+        """Named by a hash of what decides its bytes (`identity.key_view`: not the worker
         count or the output path) and the MuJoCo release, so an upgraded install collects
         anew (and so retrains and re-evaluates: those keys include this name). `cfg`: a
         row's own data config (`row_data_cfg`), else the condition's."""

@@ -27,7 +27,7 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from tqdm import tqdm
 
 from ropelab.config import Config, TrainConfig
-from ropelab.data import storage
+from ropelab.data.sim_version import check_dataset_simulator
 from ropelab.models.base import WorldModel
 from ropelab.train import distributed, rundir
 from ropelab.train.augment import augment_batch, check_augment
@@ -218,7 +218,7 @@ def train(cfg: Config, data_dir: Path, out: Path, resume: bool = False,
     check_augment(cfg.train)
     data_dir, out = Path(data_dir), Path(out)
     data_hash = rundir.manifest_hash(data_dir)
-    storage.check_dataset_simulator(data_dir, allow_sim_mismatch)
+    check_dataset_simulator(data_dir, allow_sim_mismatch)
     if resume:
         rundir.check_resume(cfg, out, data_hash)
     else:

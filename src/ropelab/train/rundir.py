@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from ropelab.config import Config, load_config, save_config, to_dict
-from ropelab.data import storage
-from ropelab.data.storage import MANIFEST
+from ropelab.data.layout import MANIFEST
+from ropelab.data.sim_version import check_simulator, simulator_record
 from ropelab.train.checkpoint import checkpoint_path, resolve
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json, write_json
@@ -61,11 +61,11 @@ def package_versions() -> dict[str, str]:
 
 
 def check_run_simulator(run: Path, allow: bool = False) -> None:
-    """`storage.check_simulator` for a run: its model learned the physics of the MuJoCo release
+    """`check_simulator` for a run: its model learned the physics of the MuJoCo release
     it was trained under, so planning it in another release is a mismatch too."""
     run_json = Path(run) / "run.json"
     if run_json.is_file():
-        storage.check_simulator(read_json(run_json), run_json, allow)
+        check_simulator(read_json(run_json), run_json, allow)
 
 
 def check_fresh(out: Path) -> None:
@@ -119,7 +119,7 @@ def write_run_files(cfg: Config, out: Path, data_dir: Path, data_hash: str,
         "method": cfg.model.method,
         "git_revision": git_revision(),
         "versions": package_versions(),
-        "simulator": storage.simulator_record(manifest["config"]["sim"]),
+        "simulator": simulator_record(manifest["config"]["sim"]),
         "seeds": {"train": cfg.train.seed, "data": data_seed, **extra.pop("seeds", {})},
         "data_dir": str(Path(data_dir).resolve()),
         "data_manifest_sha256": data_hash,
