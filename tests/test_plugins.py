@@ -152,3 +152,78 @@ def test_collect_and_report_load_no_torch_and_no_plugin_method(plugin, tmp_path)
         == "LOADED []"
     assert _loaded(plugin["env"], "report", str(plugin["study"])) == \
         "LOADED ['ropelab_arc_goal', 'ropelab_nudge_controller']"
+
+
+# ---- the one entry-point loader (ropelab.utils.registry), without installing anything -------
+def _points(group: str, *values: tuple[str, str]) -> list:
+    from importlib.metadata import EntryPoint
+
+    return [EntryPoint(name, value, group) for name, value in values]
+
+
+def test_every_group_reports_a_broken_plugin_the_same_way(monkeypatch):
+    """The registries of controllers, optimizers and goals, and the method registry of the
+    config layer, load through one loader: a plugin that fails to import is one UserError
+    naming the kind, the name and the entry point, and saying why."""
+    from ropelab.config import base
+    from ropelab.utils import registry
+    from ropelab.utils.errors import UserError
+
+    group = "ropelab.test_broken_widgets"  # a group of its own: the loader caches by group
+    monkeypatch.setattr(registry, "entry_points", lambda g: {
+        ep.name: ep for ep in _points(g, ("broken", "no_such_module"),
+                                      ("silent", "json"))} if g == group else {})
+    widgets = registry.Registry("widget", group)
+    assert widgets.names() == ["broken", "silent"]  # listed, none imported
+    message = (f"widget 'broken' (entry point {group} broken = no_such_module) failed to load: "
+               "No module named 'no_such_module'")
+    with pytest.raises(UserError) as broken:
+        widgets.get("broken")
+    assert str(broken.value) == message
+    with pytest.raises(UserError, match="widget 'silent': module json did not register it"):
+        widgets.get("silent")  # it imports, but registers nothing
+    points = {ep.name: ep for ep in _points(base.ENTRY_POINT_GROUP,
+                                            ("broken", "no_such_module:Model"))}
+    monkeypatch.setattr(base, "plugin_entry_points", lambda: points)
+    with pytest.raises(UserError) as method:
+        base.load_plugin("broken")
+    assert str(method.value) == (
+        f"method 'broken' (entry point {base.ENTRY_POINT_GROUP} broken = no_such_module:Model) "
+        "failed to load: No module named 'no_such_module'")
+
+
+def test_of_two_plugins_with_one_name_the_first_wins_and_the_other_is_logged(
+        monkeypatch, caplog):
+    from importlib import metadata
+
+    from ropelab.utils import registry
+
+    group = "ropelab.test_twice_named"
+    found = _points(group, ("twice", "first_module"), ("twice", "second_module"),
+                    ("once", "third_module"))
+    monkeypatch.setattr(metadata, "entry_points", lambda group: [
+        ep for ep in found if ep.group == group])
+    with caplog.at_level("WARNING", logger="ropelab"):
+        points = registry.entry_points(group)
+    assert {name: ep.value for name, ep in points.items()} == {"twice": "first_module",
+                                                              "once": "third_module"}
+    assert f"ignoring entry point {group} twice = second_module: the name is taken" \
+        in caplog.text
+
+
+def test_an_optional_fact_has_its_default_unless_given():
+    """`Registry(defaults=...)`: every entry answers for an optional fact, so callers read it
+    without asking whether it was given."""
+    from ropelab.utils.registry import Registry
+
+    def default() -> str:
+        return "default"
+
+    widgets = Registry("widget", "ropelab.test_defaults", required=("size",),
+                       defaults={"check": default})
+    widgets.add("plain", size=1)("a")
+    widgets.add("own", size=2, check=str.upper)("b")
+    assert widgets.get("plain").check is default and widgets.get("own").check is str.upper
+    assert widgets.get("plain").size == 1
+    with pytest.raises(TypeError, match="register it with size"):
+        widgets.add("no_size")

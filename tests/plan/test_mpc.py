@@ -228,3 +228,37 @@ def test_the_anchored_cost_is_the_image_cost_on_frames_and_adds_the_predicted_ch
     with pytest.raises(UserError, match="anchor_cost"):
         MPCPlanner(build_method("visual_forward"), PlanConfig(anchor_cost=True),
                    resolve_device("cpu"))
+
+
+@pytest.mark.parametrize("horizon", [1, 3])
+def test_cem_refuses_elites_outside_its_candidates(horizon):
+    """CEM's own check (plan.optimizers), asked by the planner whatever the horizon."""
+    for elites in (0, 9):  # candidates: 8
+        with pytest.raises(UserError, match="^plan.cem_elites must be between 1 and "
+                                            "plan.candidates$"):
+            planner_for("cfm", horizon=horizon, optimizer="cem", cem_elites=elites)
+    planner_for("cfm", horizon=horizon, optimizer="cem", cem_elites=8)
+    planner_for("cfm", horizon=horizon, optimizer="random", cem_elites=9)  # not its setting
+
+
+def test_the_planner_asks_the_optimizer_it_names_to_validate_the_settings(monkeypatch):
+    """An optimizer registered with `validate` refuses settings in the planner without the
+    planner knowing its name; one registered without it gets the no-op default."""
+    from ropelab.plan.optimizers import OPTIMIZERS, no_checks, random_shooting
+
+    monkeypatch.setattr(OPTIMIZERS, "_entries", dict(OPTIMIZERS._entries))
+    seen = []
+
+    def at_most_four(plan: PlanConfig) -> None:
+        seen.append(plan)
+        if plan.candidates > 4:
+            raise UserError("plan.candidates must be at most 4 for few_only")
+
+    OPTIMIZERS.add("few_only", rounds=lambda search: 1, validate=at_most_four)(random_shooting)
+    OPTIMIZERS.add("unchecked", rounds=lambda search: 1)(random_shooting)
+    assert OPTIMIZERS.get("unchecked").validate is no_checks
+    with pytest.raises(UserError, match="at most 4 for few_only"):
+        planner_for("cfm", horizon=2, optimizer="few_only")
+    planner = planner_for("cfm", horizon=2, optimizer="few_only", candidates=4)
+    assert seen[-1] is planner.plan
+    planner_for("cfm", horizon=2, optimizer="unchecked", candidates=100)
