@@ -199,7 +199,7 @@ def blurred_masks(images: np.ndarray, sigma_px: float) -> np.ndarray:
 def add_descriptor_cost(name: str, phi: Callable[[np.ndarray], np.ndarray]) -> None:
     """Register the image cost ||φ(candidate) − φ(goal)||² of a per-image descriptor φ
     ((K, H, W, 3) uint8 -> (K, D)); the entry keeps φ as `descriptor` (a Euclidean cost, so a
-    latent distance can be trained to regress it: ContrastiveConfig.metric_weight)."""
+    latent distance can be trained to regress it: the metric term, config.terms)."""
     def cost(images: np.ndarray, goal_image: np.ndarray) -> np.ndarray:
         a, b = phi(np.asarray(images)), phi(np.asarray(goal_image)[None])
         return ((a - b) ** 2).sum(axis=1)

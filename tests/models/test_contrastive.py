@@ -12,9 +12,8 @@ import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
-from ropelab.models.contrastive import (ROTATION_DEG, CFMModel, ContrastiveConfig,
-                                       ContrastiveModel, OursModel, rotate_images,
-                                       rotation_angles)
+from ropelab.models.contrastive import CFMModel, ContrastiveConfig, ContrastiveModel, OursModel
+from ropelab.models.terms.rotation_negatives import ROTATION_DEG, rotate_images, rotation_angles
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import CFMEncoder, ResNetEncoder, count_parameters
 from ropelab.utils.errors import UserError

@@ -8,12 +8,20 @@ import pytest
 import torch
 
 from ropelab.models.contrastive import CFMModel, ContrastiveConfig
+from ropelab.models.terms.base import Encoded, Step
 from ropelab.utils.errors import UserError
 
 
 def _model(seed: int = 0, **kw) -> CFMModel:
     torch.manual_seed(seed)
     return CFMModel(ContrastiveConfig(method="cfm", **kw))
+
+
+def _change_loss(model: CFMModel, enc: Encoded, target: torch.Tensor | None = None
+                 ) -> torch.Tensor:
+    """The change term's value (unweighted) for an encoded batch."""
+    step = Step(model, enc, model.predict(enc.z_t, enc.action), target)
+    return model.parts["change"].loss(step)[1]["change"]
 
 
 def _rope_images(n: int, seed: int = 0) -> torch.Tensor:
@@ -63,14 +71,14 @@ def test_the_metric_term_learns_the_image_cost():
         d = torch.cdist(z, z).pow(2).numpy()[np.triu_indices(32, 1)]
         return spearman(d, target)
 
-    before = (model.metric_loss(model.encode(images), images).item(), rank_agreement())
+    before = (model.parts["metric"].pairs_loss(model.encode(images), images).item(), rank_agreement())
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     for _ in range(30):
-        loss = model.metric_loss(model.encode(images), images)
+        loss = model.parts["metric"].pairs_loss(model.encode(images), images)
         opt.zero_grad()
         loss.backward()
         opt.step()
-    after = (model.metric_loss(model.encode(images), images).item(), rank_agreement())
+    after = (model.parts["metric"].pairs_loss(model.encode(images), images).item(), rank_agreement())
     assert after[0] < 0.5 * before[0] and after[1] > before[1] + 0.2
 
 
@@ -127,7 +135,7 @@ def test_a_sibling_with_the_positives_own_frame_is_no_negative():
     batch["next_obs"][0, 2] = batch["next_obs"][0, 1]  # branches 1 and 2 of state 0: one frame
     model = _model(branch_negatives=True)
     loss, _ = model.loss(batch)
-    (_, mask), = model._encode_branches(batch).negatives  # rows x sibling candidates
+    (_, mask), = model.read(batch).negatives  # rows x sibling candidates
     assert not mask[1, 2] and not mask[2, 1] and mask[1, 0] and mask[0, 1]
     assert not mask[:3, 3:].any() and not mask[3:, :3].any()  # never another state's branch
     assert torch.isfinite(loss)
@@ -193,8 +201,8 @@ def test_the_change_term_is_relative_to_no_change_and_leaves_the_encoder_alone()
     assert metrics["change"] == pytest.approx(1.0, rel=1e-5)
 
     model = _model(metric_weight=1.0, metric_head=32, metric_mode="descriptor", change_weight=1.0)
-    enc = model._encode_transitions(batch)
-    model.change_loss(enc, model.head_targets(enc.images)).backward()
+    enc = model.read(batch)
+    _change_loss(model, enc).backward()
     assert all(p.grad is None for p in model.encoder.parameters())
     assert model.metric_head[-1].weight.grad.abs().sum() > 0
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in model.dynamics.parameters())
@@ -208,23 +216,23 @@ def test_the_change_head_is_trained_by_the_change_term_on_detached_latents():
         _model(change_head=32)  # nothing would train it
     batch = _transitions(8)
     model = _model(change_head=32, change_weight=1.0)
-    assert model.metric_head is None
+    assert not hasattr(model, "metric_head")
     with torch.no_grad():
         model.change_head[-1].weight.zero_()
         model.change_head[-1].bias.zero_()
     _, metrics = model.loss(batch)
     assert metrics["change"] == pytest.approx(1.0, rel=1e-5)  # float32 rounding only
 
-    enc = model._encode_transitions(batch)
+    enc = model.read(batch)
     target = model.head_targets(enc.images)
     opt = torch.optim.Adam(model.change_head.parameters(), lr=1e-2)
     for _ in range(50):
-        loss = model.change_loss(enc, target)
+        loss = _change_loss(model, enc, target)
         opt.zero_grad()
         loss.backward()
         opt.step()
     assert all(p.grad is None for p in model.encoder.parameters())
-    assert model.change_loss(enc, target).item() < 0.5  # 8 changes to fit: far below 1
+    assert _change_loss(model, enc, target).item() < 0.5  # 8 changes to fit: far below 1
 
 
 def test_info_nce_weight_zero_trains_the_change_head_alone():

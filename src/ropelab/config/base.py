@@ -51,6 +51,18 @@ class MethodConfig:
 
     method: str = DEFAULT_METHOD  # registry name: a built-in method or a plugin's
 
+    @classmethod
+    def upgrade(cls, data: Mapping[str, Any]) -> Mapping[str, Any]:
+        """`data`, a section of these settings, with fields of an older spelling rewritten
+        into today's (parsing calls it first); as is by default."""
+        return data
+
+    def key_fields(self) -> dict[str, Any]:
+        """The fields that key this method's runs (`config_hash`): all but the key-neutral
+        ones at their default. Settings that respelled their fields override it, so that runs
+        made before keep their keys."""
+        return _key_fields(self)
+
 
 # ---- the method-config registry -----------------------------------------------------------
 _METHOD_CONFIGS: dict[str, type[MethodConfig]] = {}  # name -> settings class
@@ -156,6 +168,7 @@ def parse_method_config(data: Mapping[str, Any], where: str = "model") -> Method
     """
     name = str(data.get("method", DEFAULT_METHOD))
     cls = method_config_class(name)
+    data = cls.upgrade(data)
     fields = {f.name for f in dataclasses.fields(cls)}
     if FLAT_MODEL_FIELDS <= set(data):
         data = {k: v for k, v in data.items() if k in fields}
@@ -256,15 +269,23 @@ def field_docs(cls: type) -> dict[str, str]:
 
 # ---- hashing --------------------------------------------------------------------------------
 def _hash_view(obj: Any) -> Any:
-    """`to_dict`'s plain JSON, without the key-neutral fields that are at their default."""
+    """`to_dict`'s plain JSON, without the key-neutral fields that are at their default (a
+    method's settings: its `key_fields`)."""
+    if isinstance(obj, MethodConfig):
+        return {k: _hash_view(v) for k, v in obj.key_fields().items()}
     if dataclasses.is_dataclass(obj):
-        return {f.name: _hash_view(getattr(obj, f.name)) for f in dataclasses.fields(obj)
-                if not (f.metadata.get("key_neutral") and getattr(obj, f.name) == f.default)}
+        return {k: _hash_view(v) for k, v in _key_fields(obj).items()}
     if isinstance(obj, dict):
         return {str(k): _hash_view(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_hash_view(v) for v in obj]
     return obj
+
+
+def _key_fields(obj: Any) -> dict[str, Any]:
+    """A config dataclass's fields by name, less the key-neutral ones at their default."""
+    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)
+            if not (f.metadata.get("key_neutral") and getattr(obj, f.name) == f.default)}
 
 
 def config_hash(*parts: Any) -> str:

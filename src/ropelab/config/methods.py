@@ -7,12 +7,32 @@ the study trains the methods.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 from ropelab.config.base import MethodConfig, key_neutral, register_method_config
+from ropelab.config.terms import default_terms, parse_terms, upgrade_old_flags
+
+T = TypeVar("T")
+
+
+def _accepting_old_flags(cls: type[T]) -> type[T]:
+    """`cls(...)` also takes the old flags that `terms` replaced (`config.terms.OLD_FLAGS`),
+    for one release, as parsing does (`upgrade`)."""
+    init = cls.__init__
+
+    @functools.wraps(init)
+    def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
+        init(self, *args, **upgrade_old_flags(kwargs))
+
+    cls.__init__ = __init__  # type: ignore[method-assign]
+    return cls
 
 
 @register_method_config("ours", "cfm", builtin=True)
+@_accepting_old_flags
 @dataclass
 class ContrastiveConfig(MethodConfig):
     """Settings of the contrastive methods (`ours`, `cfm` and variants)."""
@@ -24,42 +44,34 @@ class ContrastiveConfig(MethodConfig):
     latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
     # (measured: makes the contrastive start robust; docs/training.md)
     negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
-    own_negative: bool = key_neutral(False)  # with current: own z_t is a negative too (not CFM)
-    rotation_negatives: int = key_neutral(0)  # rotated o_{t+1} of the first N rows as negatives
     encode_once: bool = False  # encode each distinct frame once (reads sequence batches)
     sequence_length: int = 10  # window length T that encode_once reads
-    # Beyond the paper, off by default (docs/training.md): latent distances of frame pairs
-    # regress the image cost `metric_cost` (from the images alone) with this weight
-    metric_weight: float = key_neutral(0.0)
-    metric_cost: str = key_neutral("sw")  # an image cost with a descriptor (task.IMAGE_COSTS)
-    # > 0: the cost is ||h(z) - h(z_goal)||^2 with h an MLP of this width (z_dim -> width ->
-    # width), and the metric term shapes h(z), not z: the planning cost split from the latent
-    # the dynamics predict in, so InfoNCE keeps its own geometry
-    metric_head: int = key_neutral(0)
-    # pairs: latent distances regress the cost's pairwise distances (in logs, up to a scale);
-    # descriptor: the head (width metric_head) regresses the cost's per-image descriptor of
-    # every frame, and of every next frame from the forward model's prediction
-    metric_mode: str = key_neutral("pairs")
-    # descriptor mode: weight of the head's error on the CHANGE a drag makes, h(f(z_t, a_t)) -
-    # h(z_t) (and h(z_{t+1}) - h(z_t)) against phi(o_{t+1}) - phi(o_t), relative to the change:
-    # the planner ranks drags from one state, whose outcomes differ by that change alone
-    change_weight: float = key_neutral(0.0)
-    # > 0: a change head of this width, an MLP (z_t, a_t) -> phi(o_{t+1}) - phi(o_t) of
-    # metric_cost's descriptor, trained by the change term on the latents (detached); the
-    # anchored cost (plan.anchor_cost) then predicts a drag's change with it, not through
-    # h(f(z, a)) - h(z). Needs change_weight > 0; no metric head needed
-    change_head: int = key_neutral(0)
-    # weight of InfoNCE itself; 0 (with a change_head and no metric or prediction term) leaves
-    # the encoder and the dynamics at their initialisation: the control that measures what the
-    # contrastive latent adds to the change head
-    info_nce_weight: float = key_neutral(1.0)
-    # weight of ||f(z_t, a_t) - z_{t+1}||^2 (the target's gradient stopped; through the metric
-    # head if there is one): the planner scores predictions by their distance, so in a shaped
-    # metric the prediction's own error is what it pays for
-    prediction_weight: float = key_neutral(0.0)
-    # same-state drags (data collected with --branches) as transitions, the other branches'
-    # next frames as negatives of a row
-    branch_negatives: bool = key_neutral(False)
+    # The model's parts, term name -> settings (config.terms; `ropelab train --help` lists
+    # them): the paper's model is InfoNCE alone; the others are beyond it (docs/training.md)
+    terms: dict[str, Any] = field(default_factory=default_terms)  # e.g. {info_nce: {}}
+
+    def __post_init__(self) -> None:
+        self.terms = parse_terms(self.terms, f"model ({self.method}).terms")
+
+    @classmethod
+    def upgrade(cls, data: Mapping[str, Any]) -> Mapping[str, Any]:
+        """The old flags folded into `terms` (`config.terms.upgrade_old_flags`)."""
+        return upgrade_old_flags(data)
+
+    def key_fields(self) -> dict[str, Any]:
+        """The fields a run was keyed by before the parts: a part with an old spelling keys
+        as its flags did (`TermConfig.old_flags`), so the paper's model, and every row
+        spelled with flags, keep their run keys; only parts without flags key as `terms`."""
+        view = super().key_fields()
+        del view["terms"]
+        others: dict[str, Any] = {}
+        for name, term in self.terms.items():
+            flags = term.old_flags()
+            if flags is None:
+                others[name] = term
+            else:
+                view.update(flags)
+        return {**view, "terms": others} if others else view
 
 
 @register_method_config("visual_forward", builtin=True)

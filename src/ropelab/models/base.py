@@ -109,8 +109,8 @@ class WorldModel(nn.Module):
         a model whose latents carry that cost's exact value for every observed frame, so that
         only a drag's change is predicted. Models without such a cost cannot."""
         raise UserError(f"plan.anchor_cost: {type(self).__name__} has no learned image cost to "
-                        "anchor (use ours or cfm with a model.change_head, or with "
-                        "model.metric_mode=descriptor)")
+                        "anchor (use ours or cfm with the part model.terms.change with a "
+                        "head, or model.terms.metric in mode descriptor)")
 
     def on_step(self, step: int) -> None:
         """Called by the trainer after every optimizer step (e.g. for schedules inside a model)."""
