@@ -17,6 +17,21 @@ from ropelab.utils.errors import UserError
 VERBS = "collect, verify, show, doctor, train, eval, diagnose, plan, reproduce, report"
 
 
+TERMS_EPILOG = "model.terms"  # train's epilog: `_TermsHelp` writes the registered terms there
+
+
+class _TermsHelp(argparse.HelpFormatter):
+    """Help as usual, but the epilog `TERMS_EPILOG` becomes the registered terms, one line
+    each, unwrapped; listed only when help is shown, so other commands import no term."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if text != TERMS_EPILOG:
+            return super()._fill_text(text, width, indent)
+        from ropelab.config.terms import term_help
+
+        return "\n".join(indent + line for line in term_help().splitlines())
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with bad-usage errors as one stderr line (exit 2), pointing at --help."""
 
@@ -171,7 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "Writes a run directory: config.yaml, checkpoints (state dicts), "
                        "metrics.csv, TensorBoard events, figures. Runs unchanged under torchrun "
                        "(DDP). --method NAME takes NAME's settings from the config's models.NAME, "
-                       "then --set model.FIELD=VALUE.")
+                       "then --set model.FIELD=VALUE.",
+                       epilog=TERMS_EPILOG, formatter_class=_TermsHelp)
     p.add_argument("--data", required=True, type=Path, help="data set directory")
     p.add_argument("--out", required=True, type=Path, help="run directory to create")
     _config_flags(p, "train", resume="continue the run in --out exactly")

@@ -138,8 +138,8 @@ class PlanConfig:
     # also offer "do nothing": when no candidate's predicted cost beats the current image's
     # (its outcome is known without a model), execute the zero action (VCD's no-op candidate)
     noop_candidate: bool = key_neutral(False)
-    # a model that predicts a descriptor change (ours, cfm with model.change_head, or with
-    # model.metric_mode=descriptor): the cost of a candidate is the image cost's descriptor of
+    # a model that predicts a descriptor change (ours, cfm with the term change with a head, or
+    # metric in mode descriptor): the cost of a candidate is the image cost's descriptor of
     # the current frame plus the change the model predicts, against the goal frame's own
     # descriptor; only the change is learned
     anchor_cost: bool = key_neutral(False)

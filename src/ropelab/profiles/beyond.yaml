@@ -6,7 +6,7 @@
 # shift per transition pair, or one per frame), and `oracle_cem`, the oracle with a CEM search
 # over 3 true-simulator actions, which separates what the planner can do from what the model
 # gets wrong; shifts per frame trained 20 epochs instead of 5; 64 rotated copies of each
-# next frame as extra negatives (`model.rotation_negatives`), and the same run planning with
+# next frame as extra negatives (the term `rotation_negatives`), and the same run planning with
 # its predictions projected onto the encoder's norm. Every row runs the same 30 episodes per goal (the oracles the first 15).
 models:                 # beyond the paper, chosen on validation episodes (docs/results.md,
   planet:               # "Fair baselines"): the rope's pixels weigh more in the reconstruction
@@ -50,6 +50,8 @@ study:
     cfm shift4: ["model.method=cfm", "train.augment_shift=4"]
     ours shift4 independent e20: ["model.method=ours", "train.augment_shift=4",
                                   "train.augment_pairs=independent", "train.epochs=20"]
-    ours rot64: ["model.method=ours", "model.rotation_negatives=64"]
-    ours rot64 projected: ["model.method=ours", "model.rotation_negatives=64",
+    ours rot64: ["model.method=ours",
+                 "model.terms={info_nce: {}, rotation_negatives: {count: 64}}"]
+    ours rot64 projected: ["model.method=ours",
+                           "model.terms={info_nce: {}, rotation_negatives: {count: 64}}",
                            "plan.project_predictions=true"]

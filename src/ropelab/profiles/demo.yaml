@@ -18,8 +18,9 @@ eval:
   oracle_candidates: 20 # the oracle's K (it simulates every candidate)
 models:
   ours:                 # a change head beside ours (docs/training.md, "The change head"): it
-    change_head: 512    # reads detached latents, so ours's encoder, dynamics and row are what
-    change_weight: 1.0  # they are without it (tested); the row below plans with the same run
+    terms:              # reads detached latents, so ours's encoder, dynamics and row are what
+      info_nce: {}      # they are without it (tested); the row below plans with the same run
+      change: {weight: 1.0, head: 512}
 study:
   methods: ["ours", "cfm"]
   controllers: ["random", "noop", "oracle"]

@@ -46,32 +46,33 @@ study:
   single_seed_methods: ["cfm", "visual_forward", "visual_forward sw", "ours sw", "ours swd noop",
                         "ours change anchored untrained", "ours change anchored branches",
                         "ours change anchored 200 states", "ours change anchored planner data"]
-  variants:
-    ours swd: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
-               "model.metric_mode=descriptor"]
-    ours sw: ["model.method=ours", "model.metric_weight=1.0"]
-    ours swd noop: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
-                    "model.metric_mode=descriptor",
+  variants:             # model.terms: the parts beside InfoNCE (docs/training.md, "Parts")
+    ours swd: ["model.method=ours",
+               "model.terms={info_nce: {}, metric: {weight: 1.0, head: 128, mode: descriptor}}"]
+    ours sw: ["model.method=ours", "model.terms={info_nce: {}, metric: {weight: 1.0}}"]
+    ours swd noop: ["model.method=ours", "model.terms={info_nce: {},
+                    metric: {weight: 1.0, head: 128, mode: descriptor}}",
                     "plan.noop_candidate=true"]
     visual_forward sw: ["model.method=visual_forward", "model.cost=sw"]  # its images, sw cost
-    ours swd change: ["model.method=ours", "model.metric_weight=1.0", "model.metric_head=128",
-                      "model.metric_mode=descriptor", "model.change_weight=1.0"]
-    ours swd change anchored: ["model.method=ours", "model.metric_weight=1.0",
-                               "model.metric_head=128", "model.metric_mode=descriptor",
-                               "model.change_weight=1.0", "plan.anchor_cost=true"]
-    ours change anchored: ["model.method=ours", "model.change_head=512", "model.change_weight=1.0",
+    ours swd change: ["model.method=ours", "model.terms={info_nce: {},
+                      metric: {weight: 1.0, head: 128, mode: descriptor}, change: {weight: 1.0}}"]
+    ours swd change anchored: ["model.method=ours", "model.terms={info_nce: {},
+                               metric: {weight: 1.0, head: 128, mode: descriptor},
+                               change: {weight: 1.0}}", "plan.anchor_cost=true"]
+    ours change anchored: ["model.method=ours",
+                           "model.terms={info_nce: {}, change: {weight: 1.0, head: 512}}",
                            "plan.anchor_cost=true"]
-    ours change anchored untrained: ["model.method=ours", "model.change_head=512",
-                                     "model.change_weight=1.0", "plan.anchor_cost=true",
-                                     "model.info_nce_weight=0.0"]
-    ours change anchored branches: ["model.method=ours", "model.change_head=512",
-                                    "model.change_weight=1.0", "plan.anchor_cost=true",
-                                    "data.trajectories=200", "data.branches=4",
-                                    "model.branch_negatives=true"]
-    ours change anchored 200 states: ["model.method=ours", "model.change_head=512",
-                                      "model.change_weight=1.0", "plan.anchor_cost=true",
-                                      "data.trajectories=200"]
-    ours change anchored planner data: ["model.method=ours", "model.change_head=512",
-                                        "model.change_weight=1.0", "plan.anchor_cost=true",
+    ours change anchored untrained: ["model.method=ours", "model.terms={info_nce: {weight: 0.0},
+                                     change: {weight: 1.0, head: 512}}", "plan.anchor_cost=true"]
+    ours change anchored branches: ["model.method=ours", "model.terms={info_nce: {},
+                                    change: {weight: 1.0, head: 512}, branch_negatives: {}}",
+                                    "plan.anchor_cost=true",
+                                    "data.trajectories=200", "data.branches=4"]
+    ours change anchored 200 states: ["model.method=ours", "model.terms={info_nce: {},
+                                      change: {weight: 1.0, head: 512}}",
+                                      "plan.anchor_cost=true", "data.trajectories=200"]
+    ours change anchored planner data: ["model.method=ours", "model.terms={info_nce: {},
+                                        change: {weight: 1.0, head: 512}}",
+                                        "plan.anchor_cost=true",
                                         "data.planner=@ours change anchored",
                                         "data.planner_trajectories=400"]

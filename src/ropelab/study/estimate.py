@@ -177,10 +177,12 @@ def _speedup(workers: int, cores: int, jobs: int) -> float:
 
 def _step_factor(model: Any, batch_size: int, branches: int = 1) -> float:
     """A training step's cost relative to the calibrated one of its method: the rotated
-    negatives a contrastive model adds (`rotation_negatives`, at most one per row), and the
-    frames a branch batch encodes (B / NB states and B next frames, against 2 B)."""
-    rotated = min(getattr(model, "rotation_negatives", 0), batch_size)
-    frames = (1 + 1 / branches) / 2 if getattr(model, "branch_negatives", False) else 1.0
+    negatives a contrastive model adds (the term `rotation_negatives`, at most one per row),
+    and the frames a branch batch encodes (B / NB states and B next frames, against 2 B)."""
+    terms = getattr(model, "terms", {})
+    rotation = terms.get("rotation_negatives")
+    rotated = min(rotation.count if rotation is not None else 0, batch_size)
+    frames = (1 + 1 / branches) / 2 if "branch_negatives" in terms else 1.0
     return frames + ROTATION_NEGATIVE_COST * rotated / (2 * batch_size)
 
 
@@ -202,7 +204,7 @@ def _train_s(stage: Stage, cal: Calibration) -> float:
     cfg = stage.cfg
     d, t = cfg.data, cfg.train
     test = d.test_trajectories or max(1, d.trajectories // 10)
-    drags = d.branches if getattr(cfg.model, "branch_negatives", False) else 1  # per state
+    drags = d.branches if "branch_negatives" in getattr(cfg.model, "terms", {}) else 1
     steps = math.ceil((t.trajectories or d.trajectories) * d.length * drags / t.batch_size)
     steps = min(steps, t.max_steps_per_epoch) if t.max_steps_per_epoch else steps
     validation = math.ceil(test * d.length * drags / t.batch_size) * VALIDATION_COST
