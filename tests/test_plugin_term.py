@@ -77,3 +77,12 @@ def test_an_unknown_term_lists_the_known_ones(trained):
     assert r.returncode != 0
     assert "unknown term 'nosuch'; known: info_nce, prediction" in r.stderr
     assert "slowness" in r.stderr.splitlines()[-1]
+
+
+def test_docs_show_exactly_the_plugin_term():
+    """docs/architecture.md's example term and entry point are this plugin's code."""
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "architecture.md").read_text()
+    blocks = docs.split("### Adding a term", 1)[1].split("### ", 1)[0]
+    assert (PLUGIN / "ropelab_slowness_term.py").read_text() in blocks
+    entry = (PLUGIN / "pyproject.toml").read_text().split("[project.entry-points", 1)[1]
+    assert "[project.entry-points" + entry.split("\n\n")[0] in blocks
