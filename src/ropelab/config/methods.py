@@ -16,6 +16,12 @@ from ropelab.config.base import MethodConfig, key_neutral, register_method_confi
 from ropelab.config.terms import default_terms, parse_terms, upgrade_old_flags
 
 T = TypeVar("T")
+# ContrastiveConfig's fields before the parts, in their order (`ContrastiveConfig.key_fields`)
+OLD_FIELD_ORDER = (
+    "method", "encoder", "z_dim", "dynamics", "hidden", "latent_norm", "negatives",
+    "own_negative", "rotation_negatives", "encode_once", "sequence_length", "metric_weight",
+    "metric_cost", "metric_head", "metric_mode", "change_weight", "change_head",
+    "info_nce_weight", "prediction_weight", "branch_negatives")
 
 
 def _accepting_old_flags(cls: type[T]) -> type[T]:
@@ -62,15 +68,18 @@ class ContrastiveConfig(MethodConfig):
         """The fields a run was keyed by before the parts: a part with an old spelling keys
         as its flags did (`TermConfig.old_flags`), so the paper's model, and every row
         spelled with flags, keep their run keys; only parts without flags key as `terms`."""
-        view = super().key_fields()
-        del view["terms"]
+        fields = super().key_fields()
+        del fields["terms"]
         others: dict[str, Any] = {}
         for name, term in self.terms.items():
             flags = term.old_flags()
             if flags is None:
                 others[name] = term
             else:
-                view.update(flags)
+                fields.update(flags)
+        # in the old field order (the hash sorts keys; a listing of settings reads as before)
+        order = {k: i for i, k in enumerate(OLD_FIELD_ORDER)}
+        view = dict(sorted(fields.items(), key=lambda kv: order.get(kv[0], len(order))))
         return {**view, "terms": others} if others else view
 
 
