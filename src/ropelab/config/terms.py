@@ -174,7 +174,8 @@ def parse_terms(raw: Mapping[str, Any], where: str) -> dict[str, TermConfig]:
 def term_help() -> str:
     """One line per registered term (its settings' first docstring line and fields), for
     `ropelab train --help`; a plugin term not yet imported is listed by its entry point."""
-    lines = ["terms (model.terms: NAME -> settings; default {info_nce: {}}):"]
+    lines = ["terms (model.terms: NAME -> settings; default {info_nce: {}}; e.g. --set "
+             "'model.terms={info_nce: {}, change: {weight: 1.0, head: 512}}'):"]
     for name in TERMS.names():
         try:
             cls = TERMS.get(name).obj

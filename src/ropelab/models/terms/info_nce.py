@@ -7,6 +7,8 @@ Under DDP the candidates are gathered from every rank with gradients, so each ro
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
 from torch import Tensor
 
@@ -17,13 +19,17 @@ from ropelab.utils import distributed
 from ropelab.utils.errors import UserError
 
 
+if TYPE_CHECKING:
+    from ropelab.models.contrastive import ContrastiveModel
+
+
 class InfoNCE(Term):
     """The contrastive term; its metric is the rows' accuracy (positive scored highest)."""
 
     adds = ("accuracy",)
     cfg: InfoNCEConfig
 
-    def __init__(self, cfg: InfoNCEConfig, model) -> None:
+    def __init__(self, cfg: InfoNCEConfig, model: ContrastiveModel) -> None:
         super().__init__(cfg, model)
         if cfg.weight < 0:
             raise UserError(f"model.terms.info_nce.weight must be >= 0, got {cfg.weight}")
@@ -32,7 +38,7 @@ class InfoNCE(Term):
                             "the row's own current latent)")
         self.trains_latent = cfg.weight > 0
 
-    def check(self, parts: list[Term], model) -> None:
+    def check(self, parts: list[Term], model: ContrastiveModel) -> None:
         """Weight 0 leaves the latent untrained: only as the control of a term that trains
         something else (a change head), with no term that trains the latent."""
         others = [p for p in parts if p is not self]
