@@ -50,6 +50,121 @@ for _key, _angle in enumerate((0.0, 45.0, 90.0, 135.0)):
 GOALS.add(RANDOM_GOAL, seed_key=4)(None)
 
 
+# ---- the shape goals: letters, arcs, lines off the centre, a zig-zag ------------------------
+# A benchmark beyond the paper's four straight lines (docs/evaluation.md, "Shape goals"):
+# SoftGym's rope letters and curves that tell planners apart. Each shape is a curve in the
+# table plane (metres, image up = +y) that `laid_along` rescales to the rope's length and
+# samples at the link spacing, so consecutive centres are one spacing apart, as the chain's
+# own are; the simulator lays the chain along it (RopeWorld.set_links). Letters are read in
+# the image: "S" is an S as seen from the camera. Sizes below are for the default rope
+# (25 links, 0.48 m) and scale with its length; every shape's bounding box is centred on the
+# table unless it is meant to sit off the centre. tests/sim/test_shapes.py checks each one
+# settles in the real world where it was laid, inside the view with a margin.
+SHAPES_SET = "shapes"  # eval.goals: [shapes] asks for every goal of this set
+_DENSE = 2000  # points per curve before resampling at the link spacing
+
+
+def _polyline(*points: tuple[float, float]) -> np.ndarray:
+    """A dense (_DENSE, 2) polyline through `points` (its corners kept)."""
+    p = np.asarray(points, dtype=np.float64)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0.0, s[-1], _DENSE)
+    return np.stack([np.interp(t, s, p[:, 0]), np.interp(t, s, p[:, 1])], axis=1)
+
+
+def _arc(center: tuple[float, float], radius: float, start_deg: float, end_deg: float
+         ) -> np.ndarray:
+    """A dense (_DENSE, 2) circular arc from `start_deg` to `end_deg` (either sense)."""
+    a = np.radians(np.linspace(start_deg, end_deg, _DENSE))
+    return np.stack([center[0] + radius * np.cos(a), center[1] + radius * np.sin(a)], axis=1)
+
+
+def _chord_walk(curve: np.ndarray, n: int, step: float) -> tuple[np.ndarray, float]:
+    """n points along the dense `curve` from its start, each `step` from the last (straight
+    line distance), and the arc length left after the last one (< 0: the curve ran out)."""
+    seg = np.linalg.norm(np.diff(curve, axis=0), axis=1)
+    points, j, p = [curve[0]], 0, curve[0]
+    for _ in range(n - 1):
+        while j < len(curve) - 1 and np.linalg.norm(curve[j + 1] - p) < step:
+            j += 1
+        if j == len(curve) - 1:
+            return np.asarray(points), -1.0
+        a, d = curve[j] - p, curve[j + 1] - curve[j]  # |a + t d| = step, t in [0, 1]
+        qa, qb, qc = d @ d, 2 * a @ d, a @ a - step ** 2
+        t = (-qb + np.sqrt(max(qb * qb - 4 * qa * qc, 0.0))) / (2 * qa)
+        p = curve[j] + t * d
+        points.append(p)
+    return np.asarray(points), float(seg[j:].sum() - t * seg[j])
+
+
+def laid_along(curve: np.ndarray, n_links: int, spacing_m: float, centre: bool = True,
+               offset_m: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """(n_links, 2) link centres along the dense `curve`, each `spacing_m` from the last
+    (as the chain's own are, also across a corner, where the centres cut it) and the last at
+    the curve's end: the curve is scaled (bisection) until the chain spans it exactly. Then
+    its bounding box is centred on the origin (`centre`) and moved by `offset_m`."""
+    curve = np.asarray(curve, dtype=np.float64)
+    arc = np.linalg.norm(np.diff(curve, axis=0), axis=1).sum()
+    lo, hi = 0.5 * (n_links - 1) * spacing_m / arc, 1.5 * (n_links - 1) * spacing_m / arc
+    for _ in range(50):  # 50 halvings: the scale to ~1e-15 of itself
+        mid = (lo + hi) / 2
+        links, left = _chord_walk(curve * mid, n_links, spacing_m)
+        lo, hi = (mid, hi) if left < 0 else (lo, mid)  # ran out: scale up, else down
+    links, _ = _chord_walk(curve * hi, n_links, spacing_m)
+    if centre:
+        links = links - (links.min(axis=0) + links.max(axis=0)) / 2
+    return links + np.asarray(offset_m)
+
+
+def _line(angle_deg: float, offset_m: tuple[float, float]) -> Callable[[int, float], np.ndarray]:
+    """A straight rope at `angle_deg` whose middle is at `offset_m`."""
+    return lambda n, s: straight_links(angle_deg, n, s) + np.asarray(offset_m)
+
+
+# name -> (builder, how it is made); the order is the docs' figure order
+_SHAPES: dict[str, Callable[[int, float], np.ndarray]] = {
+    # S: two half circles of opposite sense, the top one opening left, as drawn
+    "S": lambda n, s: laid_along(np.concatenate([_arc((0.0, 1.0), 1.0, 20.0, 270.0),
+                                                 _arc((0.0, -1.0), 1.0, 90.0, -160.0)]), n, s),
+    # O: a circle with a gap of about a link at the bottom (the end links must not touch)
+    "O": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, -70.0, 250.0), n, s),
+    # C: three quarters of a circle, open to the right
+    "C": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, 45.0, 315.0), n, s),
+    # U: two legs and a half circle at the bottom
+    "U": lambda n, s: laid_along(np.concatenate([
+        _polyline((-1.0, 2.4), (-1.0, 0.0)), _arc((0.0, 0.0), 1.0, 180.0, 360.0),
+        _polyline((1.0, 0.0), (1.0, 2.4))]), n, s),
+    # M: two upright legs joined by a V that dips to mid-height
+    "M": lambda n, s: laid_along(_polyline((-1.0, -1.0), (-1.0, 1.0), (0.0, 0.15),
+                                           (1.0, 1.0), (1.0, -1.0)), n, s),
+    # arcs of three curvatures (turning 60, 120 and 180 degrees over the rope's length)
+    "arc60": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, 60.0, 120.0), n, s),
+    "arc120": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, 30.0, 150.0), n, s),
+    "arc180": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, 0.0, 180.0), n, s),
+    # straight ropes off the centre, at angles the paper's goals do not have
+    "line30_up": _line(30.0, (0.02, 0.09)),
+    "line70_right": _line(70.0, (0.11, 0.0)),
+    "line120_left": _line(120.0, (-0.1, 0.02)),
+    # a zig-zag of five strokes at +-50 degrees
+    "zigzag": lambda n, s: laid_along(_polyline(*[(k * np.cos(np.radians(50.0)),
+                                                   (k % 2) * np.sin(np.radians(50.0)))
+                                                  for k in range(6)]), n, s),
+}
+for _name, _build in _SHAPES.items():
+    GOALS.add(_name, goal_set=SHAPES_SET)(_build)
+GOAL_SETS = {SHAPES_SET: tuple(_SHAPES)}  # set name -> its goals, in order
+
+
+def expand_goals(goals: Iterable[str]) -> tuple[str, ...]:
+    """`goals` with every goal-set name (GOAL_SETS) replaced by its goals, duplicates
+    dropped (first place kept): `("90", "shapes")` -> ("90", "S", "O", ...)."""
+    out: list[str] = []
+    for g in goals:
+        out += GOAL_SETS.get(g, (g,))
+    return tuple(dict.fromkeys(out))
+
+
 def goal_seed_key(name: str) -> int:
     """The child_seed key of goal `name`'s episodes (see GOALS above)."""
     key = GOALS.get(name).meta.get("seed_key")

@@ -17,8 +17,8 @@ Axis convention (the one place it is documented in code; `camera.py` does the co
 
 Importing this package is cheap: the names below load on first use (PEP 562), so that numpy
 helpers (`camera`, `actions`, `draw`) come without MuJoCo; the modules that need MuJoCo
-(`world`, `scene`, `render`) import `render` first, which chooses the GL backend before MuJoCo
-loads. The gymnasium environment `ropelab/Rope-v0` is registered by `import ropelab`
+(`world`, `scene`, `render`, `randomize`) import `backend` first, which chooses the GL backend
+before MuJoCo loads. The gymnasium environment `ropelab/Rope-v0` is registered by `import ropelab`
 (`sim.env`).
 """
 

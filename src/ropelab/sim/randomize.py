@@ -17,7 +17,7 @@ stays below it.
 from __future__ import annotations
 
 
-from ropelab.sim import render  # noqa: F401  (first: picks the GL backend before mujoco loads)
+from ropelab.sim import backend  # noqa: F401  (first: picks the GL backend before mujoco loads)
 
 import mujoco
 import numpy as np

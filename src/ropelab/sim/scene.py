@@ -14,7 +14,7 @@ make a 64x64 render ~50x faster with an image that looks the same at that size.
 
 from __future__ import annotations
 
-from ropelab.sim import render  # noqa: F401  (first: picks the GL backend before mujoco loads)
+from ropelab.sim import backend  # noqa: F401  (first: picks the GL backend before mujoco loads)
 
 import mujoco
 import numpy as np

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import math
 
-from ropelab.sim import render  # noqa: F401  (first: picks the GL backend before mujoco loads)
+from ropelab.sim import backend  # noqa: F401  (first: picks the GL backend before mujoco loads)
 
 import mujoco
 import numpy as np
 
 from ropelab.config import RandomizationConfig, SimConfig
-from ropelab.sim import camera, randomize, scene
+from ropelab.sim import camera, chain, randomize, render, scene
 from ropelab.sim.actions import nearest_link
 
 # Physics state: MuJoCo's full physics (qpos, qvel, act, time) plus the solver warm start, so
@@ -170,19 +170,17 @@ class RopeWorld:
         mujoco.mj_forward(self.model, self.data)
 
     def set_links(self, links: np.ndarray) -> None:
-        """Lay the rope flat, at rest, along the link centres `links` (n_links, 2) metres: each
-        link points along the shape's local direction (the centred difference of its
-        neighbours), link 0 at links[0]. The chain keeps its own link spacing, so a shape
-        whose centres are not `link_spacing_m` apart is followed as closely as the chain
-        allows; `links()` afterwards is the shape the goal really has."""
+        """Lay the rope flat, at rest, along the link centres `links` (n_links, 2) metres, link
+        0 at the start: the chain whose centres are nearest `links` in least squares
+        (`chain.fit_chain`; a bent chain cannot match centres that are all one spacing
+        apart exactly), so `links()` afterwards is the shape the goal really has."""
         links = np.asarray(links, dtype=np.float64)
         if links.shape != (self.sim.n_links, 2):
             raise ValueError(f"set_links needs ({self.sim.n_links}, 2) positions, got "
                              f"{links.shape}")
-        tangent = np.gradient(links, axis=0)
-        heading = np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))
+        origin, heading = chain.fit_chain(links, self.sim.link_spacing_m)
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[0:2] = links[0]
+        self.data.qpos[0:2] = origin
         self.data.qpos[2] = self.sim.link_radius_m
         self.data.qpos[3:7] = [math.cos(heading[0] / 2), 0.0, 0.0, math.sin(heading[0] / 2)]
         for i in range(1, self.sim.n_links):  # the z hinge of joint i turns link i
