@@ -129,15 +129,15 @@ _SHAPES: dict[str, Callable[[int, float], np.ndarray]] = {
                                                  _arc((0.0, -1.0), 1.0, 90.0, -160.0)]), n, s),
     # O: a circle with a gap of about a link at the bottom (the end links must not touch)
     "O": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, -70.0, 250.0), n, s),
+    # M: two upright legs joined by a V that dips to mid-height
+    "M": lambda n, s: laid_along(_polyline((-1.0, -1.0), (-1.0, 1.0), (0.0, 0.15),
+                                           (1.0, 1.0), (1.0, -1.0)), n, s),
     # C: three quarters of a circle, open to the right
     "C": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, 45.0, 315.0), n, s),
     # U: two legs and a half circle at the bottom
     "U": lambda n, s: laid_along(np.concatenate([
         _polyline((-1.0, 2.4), (-1.0, 0.0)), _arc((0.0, 0.0), 1.0, 180.0, 360.0),
         _polyline((1.0, 0.0), (1.0, 2.4))]), n, s),
-    # M: two upright legs joined by a V that dips to mid-height
-    "M": lambda n, s: laid_along(_polyline((-1.0, -1.0), (-1.0, 1.0), (0.0, 0.15),
-                                           (1.0, 1.0), (1.0, -1.0)), n, s),
     # arcs of three curvatures (turning 60, 120 and 180 degrees over the rope's length)
     "arc60": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, 60.0, 120.0), n, s),
     "arc120": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, 30.0, 150.0), n, s),

@@ -12,12 +12,13 @@ holds settings per method name for a config that runs several (the study) or swi
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from ropelab.config import methods  # noqa: F401  (registers the built-in methods' settings)
 from ropelab.config.base import (DEFAULT_METHOD, MethodConfig, builtin_method_names,
                                  default_method_config, key_neutral)
-from ropelab.task import FIGURE5_GOAL, PAPER_GOALS, ROPE_RGB_THRESHOLD
+from ropelab.task import FIGURE5_GOAL, PAPER_GOALS, ROPE_RGB_THRESHOLD, expand_goals
+from ropelab.utils.errors import UserError
 
 
 @dataclass
@@ -49,12 +50,21 @@ class SimConfig:
     rope_rgb_threshold: int = ROPE_RGB_THRESHOLD  # rope mask: every channel > this (CFM)
 
 
+RANDOMIZATION_LEVELS = ("none", "dr", "hard")  # mildest first (RandomizationConfig.level)
+
+
 @dataclass
 class RandomizationConfig:
     """Domain randomization ranges, drawn once per trajectory from the trajectory's seed.
 
-    Whether DR is on is decided where it is used (`DataConfig.dr`, `EvalConfig.dr`); worlds
-    take `randomization=None` for no DR.
+    How much is randomized is a level (docs/evaluation.md, "Hard visuals"): `none`, `dr`
+    (the ranges below, kept inside the colour bands that keep CFM's rope mask valid) or
+    `hard` (rope and table colours over the full range, shadows, light outside the band,
+    distractor objects: sim.randomize). `DataConfig.dr` and `EvalConfig.dr` are the older
+    switch and mean "at least `dr`": a collection or an evaluation runs at the higher of
+    `level` and what its `dr` asks for (`applied`), so `--dr` alone is today's DR and
+    `--set randomization.level=hard` is hard with or without it. Worlds take the applied
+    config, or None for no randomization.
 
     Ranges follow CFM's rope_dr.py where it has them; colours, texture and camera jitter are ours.
     """
@@ -72,6 +82,18 @@ class RandomizationConfig:
     damping_extra_max: float = 1e-4  # damping += U(0, this) (CFM)
     mass_jitter_kg: float = 0.0005  # +- per link (CFM)
     inertia_jitter: float = 0.5e-7  # +- per link diagonal (CFM)
+    level: str = key_neutral("none")  # none | dr | hard; the higher of this and a stage's `dr`
+
+    def __post_init__(self) -> None:
+        if self.level not in RANDOMIZATION_LEVELS:
+            raise UserError(f"randomization.level {self.level!r}: use one of "
+                            f"{', '.join(RANDOMIZATION_LEVELS)}")
+
+    def applied(self, dr: bool) -> RandomizationConfig | None:
+        """The config a world randomizes with when its stage's `dr` switch is `dr`: this one at
+        the higher of `level` and (`dr` if dr else `none`), or None for no randomization."""
+        rank = max(RANDOMIZATION_LEVELS.index(self.level), int(bool(dr)))
+        return None if rank == 0 else replace(self, level=RANDOMIZATION_LEVELS[rank])
 
 
 @dataclass
@@ -85,7 +107,7 @@ class DataConfig:
     shard_trajectories: int = 50  # trajectories per shard file (fixed: shards are seed-pure)
     workers: int = 0  # worker processes; 0 means all cores
     seed: int = 0  # base seed; shard i of split s uses child_seed(seed, s, i)
-    dr: bool = False  # domain randomization (see RandomizationConfig)
+    dr: bool = False  # domain randomization: at least randomization.level dr (see there)
     # Same-state counterfactuals (data/collect.py): from every o_t with t < T, B - 1 drags
     # besides a_t, each from the restored state, stored as branch_*.npy (not in the paper)
     branches: int = key_neutral(1)  # B: drags simulated from each state (a_t, B-1 others); 1 = none
@@ -160,6 +182,11 @@ class EvalConfig:
     # subset when their cost would blow a budget; G is then normalised on that subset
     oracle_episodes: int = key_neutral(0)
     dr: bool = False  # draw the evaluation episodes under domain randomization
+
+    def __post_init__(self) -> None:
+        # a goal set (task.GOAL_SETS, e.g. "shapes") stands for its goals, so that every
+        # reader of `goals` (episodes, the cost estimate, the report) sees goal names
+        self.goals = expand_goals(self.goals)
 
 
 def _default_model() -> MethodConfig:

@@ -2,8 +2,10 @@
 
 Each trajectory (docs/paper.md §2, CFM's data collection): `world.reset(rng)` draws the DR
 parameters (when on) and a random initial shape, then T actions are drawn with
-`sim.actions.sample_actions` on the current image (picks on rope pixels) and executed; we keep
-o_0..o_T, a_0..a_{T-1}, the link positions and physics states, and the DR parameters.
+`sim.actions.sample_actions` on the current image (picks on rope pixels: the threshold mask,
+or under the hard visuals the world's segmentation of the rope, `RopeWorld.pick_mask`) and
+executed; we keep o_0..o_T, a_0..a_{T-1}, the link positions and physics states, and the DR
+parameters (the randomization level: `RandomizationConfig.applied`).
 
 Counterfactual branches (`data.branches` B > 1): from every o_t with t < T the world also
 runs B - 1 other drags, each from the restored state (`RopeWorld.set_state` is exact), and
@@ -130,14 +132,16 @@ def make_world(sim: SimConfig, randomization: RandomizationConfig | None):
 
 
 def draw_branch_actions(image: np.ndarray, rng: np.random.Generator, k: int,
-                        small_share: float, sim: SimConfig) -> np.ndarray:
+                        small_share: float, sim: SimConfig, mask: np.ndarray | None = None
+                        ) -> np.ndarray:
     """(k, 4) float32 branch drags on `image`: `sample_actions`, then each one with
     probability `small_share` made small (its (dx, dy) rescaled to a length in the band of
     SMALL_DRAG_BAND above the shortest drag that moves the rope). Draws the same numbers
-    whatever the share, so `rng` advances alike."""
+    whatever the share, so `rng` advances alike. `mask`: where the picks are drawn
+    (`RopeWorld.pick_mask`; None: the image's threshold mask)."""
     from ropelab.sim.actions import sample_actions
 
-    actions = sample_actions(image, rng, k)
+    actions = sample_actions(image, rng, k, mask=mask)
     small = rng.uniform(size=k) < small_share
     shortest = sim.drag_tolerance_m / sim.drag_scale_m
     length = shortest + SMALL_DRAG_BAND * rng.uniform(size=k)
@@ -175,7 +179,7 @@ def collect_shard(world: Any, sim: SimConfig, length: int, n: int, seed: int,
     (storage.BRANCH_ARRAYS). policy: who chooses a_t (None: random sampling); with one the
     arrays include storage.PLANNER_ARRAYS.
     """
-    from ropelab.sim.actions import sample_actions
+    from ropelab.sim.actions import picks_on, sample_actions
 
     H, b = sim.image_size, branches - 1
     obs = np.empty((n, length + 1, H, H, 3), np.uint8)
@@ -201,14 +205,16 @@ def collect_shard(world: Any, sim: SimConfig, length: int, n: int, seed: int,
             if states is None:
                 states = np.empty((n, length + 1, state.size), np.float64)
             states[j, t] = state
+            mask = world.pick_mask(H) if t < length else None  # hard: the segmentation
             if t < length:
                 if policy is None:
-                    actions[j, t] = sample_actions(obs[j, t], rng, 1)[0]
+                    actions[j, t] = sample_actions(obs[j, t], rng, 1, mask=mask)[0]
                 else:
-                    actions[j, t], planned = policy.choose(obs[j, t], rng)
+                    with picks_on(mask):
+                        actions[j, t], planned = policy.choose(obs[j, t], rng)
                     _put(extra, "planned", (n, length), j, planned, t)
             if t < length and b:
-                drags = draw_branch_actions(obs[j, t], branch_rng, b, branch_small, sim)
+                drags = draw_branch_actions(obs[j, t], branch_rng, b, branch_small, sim, mask)
                 frames, after, ends = simulate_branches(world, state, drags, H)
                 for name, value in (("branch_obs", frames), ("branch_actions", drags),
                                     ("branch_links", after), ("branch_states", ends)):
@@ -280,8 +286,8 @@ _worker: dict[str, Any] = {}
 def _init_worker(cfg_dict: dict[str, Any], root: str, progress_queue: Any,
                  spec: PolicySpec | None = None) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    randomization = from_dict(RandomizationConfig, cfg_dict["randomization"]) \
-        if cfg_dict["data"]["dr"] else None
+    randomization = from_dict(RandomizationConfig, cfg_dict["randomization"]).applied(
+        cfg_dict["data"]["dr"])
     _worker.update(world=make_world(from_dict(SimConfig, cfg_dict["sim"]), randomization),
                    cfg=cfg_dict, root=Path(root), queue=progress_queue,
                    policy=_lazy_policy(spec))
@@ -474,7 +480,8 @@ def collect(cfg: Config, out: Path, resume: bool = False, policy: PolicySpec | N
           f"{n_trans} transitions in {len(plan)} shards into {out}"
           + (f"; {len(plan) - len(todo)} shards already done" if len(todo) < len(plan) else "")
           + (f"; {workers} worker(s)" if todo else "; nothing left to do")
-          + (", DR on" if data.dr else "")
+          + (f", randomization {level.level}" if (level := cfg.randomization.applied(data.dr))
+             else "")
           + (f", {data.branches} drags per state" if data.branches > 1 else "")
           + (f", the last {data.planner_trajectories} train trajectories planner-driven"
              if policy is not None else ""), flush=True)
@@ -483,8 +490,7 @@ def collect(cfg: Config, out: Path, resume: bool = False, policy: PolicySpec | N
                dynamic_ncols=True, smoothing=0.1)
     try:
         if todo and workers == 1:
-            randomization = cfg.randomization if data.dr else None
-            world = make_world(cfg.sim, randomization)
+            world = make_world(cfg.sim, cfg.randomization.applied(data.dr))
             get_policy = _lazy_policy(policy)
             try:
                 for task in todo:

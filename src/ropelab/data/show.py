@@ -15,7 +15,7 @@ import numpy as np
 
 from ropelab.config import SimConfig
 from ropelab.data.storage import open_dataset
-from ropelab.task import goal_label, shaped_goals
+from ropelab.task import PAPER_GOALS, goal_label, shaped_goals
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write
 
@@ -73,8 +73,9 @@ def show(root: Path, out_png: Path, n: int = 32, seed: int = 0) -> Path:
                             arrowprops={"arrowstyle": "->", "color": "red", "lw": 0.8})
                 ax.set_xlim(-0.5, size - 0.5)
                 ax.set_ylim(size - 0.5, -0.5)
-    span = cols // len(shaped_goals())
-    for g, name in enumerate(shaped_goals()):
+    shown = [g for g in PAPER_GOALS if g in shaped_goals()]  # the paper's: one row fits them
+    span = cols // len(shown)
+    for g, name in enumerate(shown):
         ax = fig.add_subplot(grid[rows, g * span:(g + 1) * span])
         ax.imshow(goal(name, sim).image, interpolation="nearest")
         ax.set_axis_off()

@@ -135,10 +135,17 @@ def identity(config: dict[str, Any]) -> dict[str, Any]:
     """
     data = _data_identity(config["data"])
     view = {"sim": config["sim"], "data": data,
-            "randomization": config["randomization"] if data["dr"] else None}
+            "randomization": config["randomization"] if randomized(config) else None}
     if config.get("planner") is not None:
         view["planner"] = {k: v for k, v in config["planner"].items() if k != "run"}
     return view
+
+
+def randomized(config: dict[str, Any]) -> bool:
+    """Whether a collection config randomizes: `data.dr`, or a `randomization.level` above
+    none (RandomizationConfig.applied; the level is recorded only when set)."""
+    return bool(config["data"]["dr"]) or \
+        config["randomization"].get("level", "none") != "none"
 
 
 def config_id(config: dict[str, Any]) -> str:
@@ -493,9 +500,9 @@ class Dataset:
 
     @property
     def randomization(self) -> RandomizationConfig | None:
-        """The DR ranges, or None when collected without DR."""
+        """The DR ranges (and level), or None when collected without randomization."""
         cfg = self.manifest["config"]
-        return from_dict(RandomizationConfig, cfg["randomization"]) if cfg["data"]["dr"] else None
+        return from_dict(RandomizationConfig, cfg["randomization"]) if randomized(cfg) else None
 
 
 def open_dataset(root: str | os.PathLike, image_size: int | None = None) -> Dataset:

@@ -10,8 +10,9 @@ keep their keys, a new goal gets one from its name), so a list with fewer goals 
 a sub-list of a larger one, and registering a goal changes no existing episode.
 
 The goal image is rendered from the goal state in the episode's own world (same DR visuals as
-the observations), so a learned model compares like with like. With `EvalConfig.dr` each
-episode draws fresh DR parameters from its seed; the DR of the test split's collection (if
+the observations), so a learned model compares like with like. With `EvalConfig.dr` (or a
+`randomization.level` above none: the higher of the two, `RandomizationConfig.applied`) each
+episode draws fresh DR (or hard) parameters from its seed; the DR of the test split's collection (if
 any) is only recorded (`test_split_dr`), since a start state is valid under any DR draw.
 
 `episodes.json` (format "ropelab-episodes-v1") is self-contained: sim config, states (float64
@@ -142,7 +143,7 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
     test states belong to the data set's model. `randomization` (the DR ranges, used only with
     `eval_cfg.dr`) defaults to the data set's ranges, else RandomizationConfig().
     """
-    from ropelab.data.storage import open_dataset
+    from ropelab.data.storage import open_dataset, recorded
     from ropelab.sim import RopeWorld, goal as named_goal
     from ropelab.sim.randomize import draw_dr
 
@@ -162,6 +163,7 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
     if RANDOM_GOAL in eval_cfg.goals and n_test < 2:
         raise UserError(f"{data_dir}: a 'random' goal needs >= 2 test trajectories")
     rcfg = randomization or ds.randomization or RandomizationConfig()
+    applied = rcfg.applied(eval_cfg.dr)  # the level: the higher of rcfg's and eval.dr's
     test = ds.split("test")
     last = test.length  # index of a trajectory's final frame
     starts = make_rng(eval_cfg.seed).permutation(n_test)
@@ -175,8 +177,8 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
             for j in range(eval_cfg.episodes):
                 seed = child_seed(eval_cfg.seed, _STREAM_EPISODE, gkey, j)
                 start = int(starts[j % n_test])
-                dr = draw_dr(rcfg, make_rng(seed, 0), n_links=sim.n_links) if eval_cfg.dr \
-                    else None
+                dr = draw_dr(applied, make_rng(seed, 0), n_links=sim.n_links,
+                             table_half_m=sim.table_half_m) if applied else None
                 other = None
                 if fixed is None:
                     other = int(make_rng(eval_cfg.seed, _STREAM_GOAL_TRAJ, j)
@@ -199,7 +201,7 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
     meta = {"data": str(Path(data_dir).resolve()), "data_config_id": ds.manifest.get("config_id"),
             "test_split_dr": bool(ds.manifest["config"]["data"]["dr"]),
             "test_trajectories": int(n_test), "eval": to_dict(eval_cfg),
-            "randomization": to_dict(rcfg) if eval_cfg.dr else None}
+            "randomization": recorded(rcfg) if applied else None}
     return EpisodeSet(episodes, sim, meta)
 
 

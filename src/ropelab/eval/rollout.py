@@ -5,6 +5,9 @@ controller once (a learned model is loaded once per worker, with one torch threa
 workers already occupy the cores) and then runs whole episodes. `workers` 1 runs in this
 process. Results do not depend on the worker count: an episode's actions come from its own
 rng (`make_rng(episode.seed)`) and its world is restored from the saved state and DR params.
+Under the hard visuals every controller's picks come from the world's segmentation of the
+rope at that step (`RopeWorld.pick_mask`, `plan.samplers.picks_on`): the same candidates for
+every row and the oracle, never read from the image.
 
 Per episode the record holds the geom error after every action 0..A (0 = the start), the
 executed actions, the final link positions, the final mask IoU and XOR against the goal image,
@@ -29,6 +32,7 @@ from tqdm import tqdm
 from ropelab.config import EvalConfig, PlanConfig, SimConfig
 from ropelab.eval.episodes import Episode, EpisodeSet
 from ropelab.plan.controllers import Controller, build_controller
+from ropelab.plan.samplers import picks_on
 from ropelab.sim.world import RopeWorld
 from ropelab.task import geom_error, mask_iou, mask_xor
 from ropelab.utils.heap import keep_freed_memory
@@ -60,7 +64,8 @@ def run_episode(controller: Controller, world: RopeWorld, episode: Episode, acti
     errors = [geom_error(world.links(), episode.goal_links)]
     executed, trace = [], []
     for _ in range(actions):
-        action = np.asarray(controller.act(world, image, rng), dtype=np.float32)
+        with picks_on(world.pick_mask()):  # the hard level: every controller, one mask
+            action = np.asarray(controller.act(world, image, rng), dtype=np.float32)
         if (step := controller.trace()) is not None:
             trace.append(step)
         world.step(action)

@@ -29,6 +29,7 @@ from PIL import Image
 from ropelab.config import Config, SimConfig, to_dict
 from ropelab.data import storage
 from ropelab.plan.controllers import load_run_planner
+from ropelab.plan.samplers import picks_on
 from ropelab.sim.draw import error_plot, save_gif, save_png, strip
 from ropelab.sim.world import RopeWorld
 from ropelab.task import geom_error, mask_iou, mask_xor, shaped_goals
@@ -128,7 +129,8 @@ def plan_episode(cfg: Config, run: Path, goal: str, start: str, out: Path,
         if goal_links is not None:
             errors.append(geom_error(world.links(), goal_links))
         for _ in range(cfg.plan.actions):
-            action = planner.act(frames[-1], rng)
+            with picks_on(world.pick_mask()):  # segmentation picks under the hard visuals
+                action = planner.act(frames[-1], rng)
             world.step(action)
             actions.append(action)
             frames.append(world.render())

@@ -4,6 +4,13 @@ One-step candidates are exactly `sim.actions.sample_actions(image, rng, K)` (CFM
 picks on rope-mask pixels, displacement U[-1, 1]^2), so a learned planner and the oracle that
 draw from the same rng state score the same K candidates.
 
+Which pixels are rope: the image's threshold mask (CFM's rule, valid at the none and dr
+levels), or, under the hard visuals, the simulator's segmentation of the rope, standing for a
+grasp module that finds the rope (docs/evaluation.md, "Hard visuals"). The caller that holds
+the world sets it for one decision with `picks_on(world.pick_mask())` (eval.rollout,
+plan.episode); every sampler here then draws on it, with the same draws from `rng`, so the
+controllers and the planner's optimizers need not know which.
+
 Multi-step sequences (horizon H > 1, beyond the paper) need picks for actions 2..H on a rope
 the planner has not seen yet. Simplification: they are drawn from the same distribution as the
 first pick, i.e. on the rope mask of the *current* image. After a few centimetres of drag most
@@ -14,7 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ropelab.sim.actions import sample_actions
+from ropelab.sim.actions import picks_on, sample_actions
+
+__all__ = ["picks_on", "refit_sequences", "sample_candidates", "sample_sequences"]
 
 PICK = slice(0, 2)  # (u, v) pick point, normalised image coordinates
 MOVE = slice(2, 4)  # (dx, dy) displacement in [-1, 1]

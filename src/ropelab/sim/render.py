@@ -24,7 +24,8 @@ __all__ = ["SceneRenderer", "choose_backend", "doctor"]
 
 _OFF_FLAGS = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
               mujoco.mjtRndFlag.mjRND_SKYBOX)
-_MAX_GEOMS = 256  # scene buffer: the rope scene has 30 geoms
+_MAX_GEOMS = 256  # scene buffer: the rope scene has 33 geoms
+SHADOW_MAP_PX = 1024  # shadow map of a shadow renderer (the hard visuals), texels a side
 
 
 def _gl_context_class() -> type:
@@ -51,18 +52,25 @@ class SceneRenderer:
     the model's `vis.global_.offwidth/offheight` at context creation), so any figure size works.
     """
 
-    def __init__(self, model: mujoco.MjModel, size: int) -> None:
+    def __init__(self, model: mujoco.MjModel, size: int, shadows: bool = False) -> None:
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), size)
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), size)
         self.size = size
         self._model = model
         self._gl = _gl_context_class()(size, size)
         self._gl.make_current()
+        # The shadow map is sized when the context is made; only a shadow renderer gets one.
+        shadow_px = int(model.vis.quality.shadowsize)
+        if shadows:
+            model.vis.quality.shadowsize = SHADOW_MAP_PX
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        model.vis.quality.shadowsize = shadow_px
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._scene = mujoco.MjvScene(model, maxgeom=_MAX_GEOMS)
         for flag in _OFF_FLAGS:
             self._scene.flags[flag] = 0
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
+        self._segment: mujoco.MjvScene | None = None  # made on the first `segment`
         self._option = mujoco.MjvOption()
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
@@ -78,6 +86,30 @@ class SceneRenderer:
         mujoco.mjr_render(self._rect, self._scene, self._context)
         mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
         return self._pixels[::-1].copy()  # OpenGL's row 0 is the bottom
+
+    def segment(self, data: mujoco.MjData) -> np.ndarray:
+        """int64 (size, size): the geom id seen at each pixel, -1 where no geom is (MuJoCo's
+        segmentation render: each geom drawn unlit in a colour that encodes its index)."""
+        self._gl.make_current()
+        if self._segment is None:
+            self._segment = mujoco.MjvScene(self._model, maxgeom=_MAX_GEOMS)
+            for flag in (*_OFF_FLAGS, mujoco.mjtRndFlag.mjRND_SEGMENT,
+                         mujoco.mjtRndFlag.mjRND_IDCOLOR):
+                self._segment.flags[flag] = flag in (mujoco.mjtRndFlag.mjRND_SEGMENT,
+                                                     mujoco.mjtRndFlag.mjRND_IDCOLOR)
+        mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera,
+                               mujoco.mjtCatBit.mjCAT_ALL, self._segment)
+        mujoco.mjr_render(self._rect, self._segment, self._context)
+        pixels = np.empty((self.size, self.size, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(pixels, None, self._rect, self._context)
+        code = pixels[::-1].astype(np.int64)
+        index = code[..., 0] + (code[..., 1] << 8) + (code[..., 2] << 16) - 1  # scene geom
+        geom_ids = np.full(self._segment.ngeom + 1, -1, dtype=np.int64)  # [-1] = background
+        for i in range(self._segment.ngeom):
+            g = self._segment.geoms[i]
+            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                geom_ids[i] = g.objid
+        return geom_ids[np.where(index < 0, -1, np.minimum(index, self._segment.ngeom))]
 
     def close(self) -> None:
         """Free the GL resources (idempotent)."""

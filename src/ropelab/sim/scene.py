@@ -41,6 +41,14 @@ N_TABLE_TEXTURES = 3  # DR table textures: checker, random dots, gradient (rando
 MESH_SLICES = 8  # coarse capsule/plane meshes: same look at 64x64, far fewer triangles
 MESH_STACKS = 4
 OFFSCREEN_DEFAULT_PX = 64  # offscreen buffer; render.py resizes it per requested size
+# Distractors (the hard visuals, randomize.py): static objects on the table, geoms D0.. of a
+# body with no joint added after the rope, so no state, rope geom id or contact changes. They
+# have no contacts at all (contype = conaffinity = 0): the rope passes over them, so the
+# hard level changes what a planner sees, not the task. Hidden (a geom group MuJoCo's
+# default visual options do not draw) until the hard level shows them.
+MAX_DISTRACTORS = 3
+DISTRACTOR_HIDDEN_GROUP = 5  # mjv_defaultOption draws groups 0-2 only
+DISTRACTOR_SHOWN_GROUP = 0
 
 
 def link_rest_positions(sim: SimConfig) -> np.ndarray:
@@ -93,7 +101,17 @@ def build_spec(sim: SimConfig) -> mujoco.MjSpec:
     # Default camera orientation looks down -z with image right = +x, image up = +y.
     world.add_camera(name="top", pos=[0, 0, sim.camera_height_m], fovy=sim.camera_fovy_deg)
     _add_rope(spec, sim)
+    _add_distractors(spec)
     return spec
+
+
+def _add_distractors(spec: mujoco.MjSpec) -> None:
+    """MAX_DISTRACTORS hidden, contact-free geoms D0.. on a static body (see above)."""
+    body = spec.worldbody.add_body(name="distractors", pos=[0.0, 0.0, 0.0])
+    for k in range(MAX_DISTRACTORS):
+        body.add_geom(name=f"D{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.01, 0.002],
+                      pos=[0.0, 0.0, 0.002], contype=0, conaffinity=0,
+                      group=DISTRACTOR_HIDDEN_GROUP, rgba=[1.0, 1.0, 1.0, 1.0])
 
 
 def _add_materials(spec: mujoco.MjSpec) -> None:

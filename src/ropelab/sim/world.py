@@ -45,9 +45,11 @@ class RopeWorld:
         self.data = mujoco.MjData(self.model)
         self.link_body_ids = np.array(
             [self.model.body(f"B{i}").id for i in range(self.sim.n_links)], dtype=np.int64)
+        self.rope_geom_ids = np.array(
+            [self.model.geom(f"G{i}").id for i in range(self.sim.n_links)], dtype=np.int64)
         self._cam_id = self.model.camera("top").id
         self._dr: dict | None = None
-        self._renderers: dict[int, render.SceneRenderer] = {}
+        self._renderers: dict[tuple[int, bool], render.SceneRenderer] = {}  # (size, shadows)
         mujoco.mj_forward(self.model, self.data)
 
     # -- episodes -------------------------------------------------------------------------
@@ -62,7 +64,8 @@ class RopeWorld:
         the straight rope, so the result stays a pure function of the generator.
         """
         if self.randomization is not None:
-            self.apply_dr(randomize.draw_dr(self.randomization, rng, self.sim.n_links))
+            self.apply_dr(randomize.draw_dr(self.randomization, rng, self.sim.n_links,
+                                            self.sim.table_half_m))
         else:
             self.apply_dr(None)
         sim = self.sim
@@ -138,11 +141,28 @@ class RopeWorld:
         mujoco.mj_forward(self.model, self.data)
 
     def render(self, size: int | None = None) -> np.ndarray:
-        """uint8 (size, size, 3) RGB from the top camera (default: SimConfig.image_size)."""
+        """uint8 (size, size, 3) RGB from the top camera (default: SimConfig.image_size); with
+        a shadow pass where the randomization asks for shadows (the hard level)."""
+        return self._renderer(size).render(self.data)
+
+    def rope_pixels(self, size: int | None = None) -> np.ndarray:
+        """bool (size, size): the pixels where the top camera sees a rope geom, from MuJoCo's
+        segmentation render of the same view as `render` (what a grasp module that finds the
+        rope would report; distractors and the table are other geoms)."""
+        return np.isin(self._renderer(size).segment(self.data), self.rope_geom_ids)
+
+    def pick_mask(self, size: int | None = None) -> np.ndarray | None:
+        """Where picks are drawn now: the rope's segmentation under the hard visuals
+        (docs/evaluation.md, "Hard visuals"), else None: the image's threshold mask, CFM's
+        rule, which the none and dr levels keep valid (sim.actions)."""
+        return self.rope_pixels(size) if randomize.segmented_picks(self._dr) else None
+
+    def _renderer(self, size: int | None) -> render.SceneRenderer:
         size = self.sim.image_size if size is None else int(size)
-        if size not in self._renderers:
-            self._renderers[size] = render.SceneRenderer(self.model, size)
-        return self._renderers[size].render(self.data)
+        key = (size, randomize.casts_shadows(self._dr))
+        if key not in self._renderers:
+            self._renderers[key] = render.SceneRenderer(self.model, *key)
+        return self._renderers[key]
 
     # -- domain randomization ----------------------------------------------------------------
     def dr_params(self) -> dict | None:
