@@ -149,7 +149,11 @@ class RopeWorld:
         """bool (size, size): the pixels where the top camera sees a rope geom, from MuJoCo's
         segmentation render of the same view as `render` (what a grasp module that finds the
         rope would report; distractors and the table are other geoms)."""
-        return np.isin(self._renderer(size).segment(self.data), self.rope_geom_ids)
+        return np.isin(self.segmentation(size), self.rope_geom_ids)
+
+    def segmentation(self, size: int | None = None) -> np.ndarray:
+        """int64 (size, size): the geom id the top camera sees at each pixel, -1 for none."""
+        return self._renderer(size).segment(self.data)
 
     def pick_mask(self, size: int | None = None) -> np.ndarray | None:
         """Where picks are drawn now: the rope's segmentation under the hard visuals
