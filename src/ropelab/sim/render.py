@@ -25,7 +25,7 @@ __all__ = ["SceneRenderer", "choose_backend", "doctor"]
 _OFF_FLAGS = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
               mujoco.mjtRndFlag.mjRND_SKYBOX)
 _MAX_GEOMS = 256  # scene buffer: the rope scene has 33 geoms
-SHADOW_MAP_PX = 1024  # shadow map of a shadow renderer (the hard visuals), texels a side
+SHADOW_MAP_PX = 256  # shadow map of a shadow renderer (the hard visuals), texels a side: ~2 mm
 
 
 def _gl_context_class() -> type:
