@@ -54,8 +54,8 @@ GOALS.add(RANDOM_GOAL, seed_key=4)(None)
 # A benchmark beyond the paper's four straight lines (docs/evaluation.md, "Shape goals"):
 # SoftGym's rope letters and curves that tell planners apart. Each shape is a curve in the
 # table plane (metres, image up = +y) that `laid_along` rescales to the rope's length and
-# samples at the link spacing, so consecutive centres are one spacing apart, as the chain's
-# own are; the simulator lays the chain along it (RopeWorld.set_links). Letters are read in
+# samples at the link spacing; the simulator lays the chain nearest those centres
+# (RopeWorld.set_links, sim.chain.fit_chain) and the goal is that chain. Letters are read in
 # the image: "S" is an S as seen from the camera. Sizes below are for the default rope
 # (25 links, 0.48 m) and scale with its length; every shape's bounding box is centred on the
 # table unless it is meant to sit off the centre. tests/sim/test_shapes.py checks each one
@@ -84,7 +84,7 @@ def _chord_walk(curve: np.ndarray, n: int, step: float) -> tuple[np.ndarray, flo
     """n points along the dense `curve` from its start, each `step` from the last (straight
     line distance), and the arc length left after the last one (< 0: the curve ran out)."""
     seg = np.linalg.norm(np.diff(curve, axis=0), axis=1)
-    points, j, p = [curve[0]], 0, curve[0]
+    points, j, p, t = [curve[0]], 0, curve[0], 0.0
     for _ in range(n - 1):
         while j < len(curve) - 1 and np.linalg.norm(curve[j + 1] - p) < step:
             j += 1
@@ -122,12 +122,12 @@ def _line(angle_deg: float, offset_m: tuple[float, float]) -> Callable[[int, flo
     return lambda n, s: straight_links(angle_deg, n, s) + np.asarray(offset_m)
 
 
-# name -> (builder, how it is made); the order is the docs' figure order
+# name -> builder, (n_links, link_spacing_m) -> link centres; the order is the docs'
 _SHAPES: dict[str, Callable[[int, float], np.ndarray]] = {
     # S: two half circles of opposite sense, the top one opening left, as drawn
     "S": lambda n, s: laid_along(np.concatenate([_arc((0.0, 1.0), 1.0, 20.0, 270.0),
                                                  _arc((0.0, -1.0), 1.0, 90.0, -160.0)]), n, s),
-    # O: a circle with a gap of about a link at the bottom (the end links must not touch)
+    # O: a circle with a gap at the bottom (the end links must not touch)
     "O": lambda n, s: laid_along(_arc((0.0, 0.0), 1.0, -70.0, 250.0), n, s),
     # M: two upright legs joined by a V that dips to mid-height
     "M": lambda n, s: laid_along(_polyline((-1.0, -1.0), (-1.0, 1.0), (0.0, 0.15),

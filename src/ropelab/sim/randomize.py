@@ -61,12 +61,22 @@ _MIN_INERTIA = 1e-9  # kg m^2
 MIN_ROPE_TABLE_DELTA_E = 25.0
 TABLE_TONES = (1.0, 0.7, 0.6)  # texture rgb1, rgb2 and mark tones (scene._add_materials)
 HARD_LIGHT_TILT_DEG = 40.0  # light direction up to this far from straight down (DR: ~8)
-HARD_AMBIENT = (0.15, 0.9)  # headlight ambient U(lo, hi), no band (DR: ~0.5-1.2, banded)
+HARD_AMBIENT = (0.15, 0.9)  # headlight ambient U(lo, hi), no band (DR: 0.7 +- 0.5, banded)
 HARD_DIFFUSE = (0.2, 1.0)  # top light diffuse U(lo, hi)
 HARD_SPECULAR = (0.0, 0.6)  # top light specular U(lo, hi)
 DISTRACTOR_RGB_JITTER = 0.12  # +- per channel around the rope colour: rope-like objects
 DISTRACTOR_EDGE_M = 0.04  # distractor centres stay this far inside the walls
 _MAX_COLOUR_DRAWS = 1000  # re-draws of (rope, table) before giving up (a bug, not a draw)
+# Distractor shapes: size ranges (lo, hi) per MuJoCo size entry, metres. Low enough (tops
+# below 8 mm, the rope's axis height) that the rope passing over one stays on top in view.
+DISTRACTOR_KINDS = ("capsule", "box", "cylinder")
+_DISTRACTOR_SIZES = {  # a loose rope piece, a flat block, a flat disc
+    "capsule": ((0.004, 0.006), (0.02, 0.06), (0.0, 0.0)),  # radius, half-length
+    "box": ((0.01, 0.04), (0.01, 0.04), (0.002, 0.004)),  # half x, y, z
+    "cylinder": ((0.01, 0.03), (0.002, 0.004), (0.0, 0.0)),  # radius, half-height
+}
+_GEOM_TYPES = {"capsule": mujoco.mjtGeom.mjGEOM_CAPSULE, "box": mujoco.mjtGeom.mjGEOM_BOX,
+               "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
 
 
 def draw_dr(rcfg: RandomizationConfig, rng: np.random.Generator,
@@ -151,18 +161,6 @@ def draw_hard(dr_params: dict, rng: np.random.Generator,
             "distractors": distractors}
 
 
-# Distractor shapes: size ranges (lo, hi) per MuJoCo size entry, metres. Flat enough (top
-# at most 8 mm, the rope's axis height) that the rope passing over one stays on top in view.
-DISTRACTOR_KINDS = ("capsule", "box", "cylinder")
-_DISTRACTOR_SIZES = {  # a loose rope piece, a flat block, a flat disc
-    "capsule": ((0.005, 0.008), (0.02, 0.06), (0.0, 0.0)),  # radius, half-length
-    "box": ((0.01, 0.04), (0.01, 0.04), (0.002, 0.004)),  # half x, y, z
-    "cylinder": ((0.01, 0.03), (0.002, 0.004), (0.0, 0.0)),  # radius, half-height
-}
-_GEOM_TYPES = {"capsule": mujoco.mjtGeom.mjGEOM_CAPSULE, "box": mujoco.mjtGeom.mjGEOM_BOX,
-               "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
-
-
 def _srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
     """CIELAB (D65) of sRGB colours (..., 3) in [0, 1]."""
     rgb = np.asarray(rgb, dtype=np.float64)
@@ -185,14 +183,15 @@ def _apply_distractors(model: mujoco.MjModel, distractors: list[dict]) -> None:
     for k, d in enumerate(distractors):
         g = model.geom(f"D{k}").id
         size = np.asarray(d["size"], dtype=np.float64)
-        height = {"capsule": size[0] * 0.25, "box": size[2], "cylinder": size[1]}[d["kind"]]
+        # centre heights: a capsule lies sunk to a quarter of its radius, a block or a disc
+        # stands on the table
+        height = {"capsule": size[0] / 4, "box": size[2], "cylinder": size[1]}[d["kind"]]
         model.geom_type[g] = _GEOM_TYPES[d["kind"]]
         model.geom_size[g] = size
-        model.geom_pos[g] = [d["xy"][0], d["xy"][1], height]  # capsules lie sunk into the table
+        model.geom_pos[g] = [d["xy"][0], d["xy"][1], height]
         yaw = float(d["yaw"])
-        # capsules and cylinders: along the table (about y) for capsules, upright for discs
-        quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-        if d["kind"] == "capsule":
+        quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])  # about the table normal
+        if d["kind"] == "capsule":  # its axis (local z) laid along the table first
             lie = np.array([np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0])
             mujoco.mju_mulQuat(quat, quat.copy(), lie)
         model.geom_quat[g] = quat

@@ -93,10 +93,10 @@ class SceneRenderer:
         self._gl.make_current()
         if self._segment is None:
             self._segment = mujoco.MjvScene(self._model, maxgeom=_MAX_GEOMS)
-            for flag in (*_OFF_FLAGS, mujoco.mjtRndFlag.mjRND_SEGMENT,
-                         mujoco.mjtRndFlag.mjRND_IDCOLOR):
-                self._segment.flags[flag] = flag in (mujoco.mjtRndFlag.mjRND_SEGMENT,
-                                                     mujoco.mjtRndFlag.mjRND_IDCOLOR)
+            for flag in _OFF_FLAGS:
+                self._segment.flags[flag] = 0
+            for flag in (mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_IDCOLOR):
+                self._segment.flags[flag] = 1
         mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera,
                                mujoco.mjtCatBit.mjCAT_ALL, self._segment)
         mujoco.mjr_render(self._rect, self._segment, self._context)
