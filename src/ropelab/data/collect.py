@@ -65,6 +65,7 @@ BRANCH_STREAM, GOAL_STREAM = 1, 2
 # such branch would show the same settled frame. 0.3 units (2.25 cm by default) is the range
 # of drags that move the rope a little: what the planner picks between next to a goal.
 SMALL_DRAG_BAND = 0.3
+_LEVEL_NOTES = {"dr": ", DR on", "hard": ", hard visuals on"}  # the start line, per level
 
 
 @dataclass
@@ -473,6 +474,7 @@ def collect(cfg: Config, out: Path, resume: bool = False, policy: PolicySpec | N
     n_traj = sum(c["trajectories"] for c in counts.values())
     n_trans = sum(c["transitions"] for c in counts.values())
     todo_trans = sum(t[2] for t in todo) * data.length
+    randomization = cfg.randomization.applied(data.dr)
     cores = len(os.sched_getaffinity(0))
     workers = max(1, min(data.workers or cores, len(todo)))
     print(f"collecting {counts['train']['trajectories']} train + "
@@ -480,8 +482,7 @@ def collect(cfg: Config, out: Path, resume: bool = False, policy: PolicySpec | N
           f"{n_trans} transitions in {len(plan)} shards into {out}"
           + (f"; {len(plan) - len(todo)} shards already done" if len(todo) < len(plan) else "")
           + (f"; {workers} worker(s)" if todo else "; nothing left to do")
-          + (f", randomization {level.level}" if (level := cfg.randomization.applied(data.dr))
-             else "")
+          + (_LEVEL_NOTES[randomization.level] if randomization else "")
           + (f", {data.branches} drags per state" if data.branches > 1 else "")
           + (f", the last {data.planner_trajectories} train trajectories planner-driven"
              if policy is not None else ""), flush=True)
@@ -490,7 +491,7 @@ def collect(cfg: Config, out: Path, resume: bool = False, policy: PolicySpec | N
                dynamic_ncols=True, smoothing=0.1)
     try:
         if todo and workers == 1:
-            world = make_world(cfg.sim, cfg.randomization.applied(data.dr))
+            world = make_world(cfg.sim, randomization)
             get_policy = _lazy_policy(policy)
             try:
                 for task in todo:

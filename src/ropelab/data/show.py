@@ -73,7 +73,7 @@ def show(root: Path, out_png: Path, n: int = 32, seed: int = 0) -> Path:
                             arrowprops={"arrowstyle": "->", "color": "red", "lw": 0.8})
                 ax.set_xlim(-0.5, size - 0.5)
                 ax.set_ylim(size - 0.5, -0.5)
-    shown = [g for g in PAPER_GOALS if g in shaped_goals()]  # the paper's: one row fits them
+    shown = [g for g in shaped_goals() if g in PAPER_GOALS]  # the paper's: one row fits them
     span = cols // len(shown)
     for g, name in enumerate(shown):
         ax = fig.add_subplot(grid[rows, g * span:(g + 1) * span])
