@@ -152,7 +152,7 @@ _SHAPES: dict[str, Callable[[int, float], np.ndarray]] = {
                                                   for k in range(6)]), n, s),
 }
 for _name, _build in _SHAPES.items():
-    GOALS.add(_name, goal_set=SHAPES_SET)(_build)
+    GOALS.add(_name)(_build)
 GOAL_SETS = {SHAPES_SET: tuple(_SHAPES)}  # set name -> its goals, in order
 
 
