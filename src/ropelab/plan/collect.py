@@ -83,7 +83,8 @@ def draw_goal(world: Any, sim: SimConfig, length: int, seed: int) -> TrajectoryG
         params = world.dr_params()
         world.reset(rng)  # under DR this draws other parameters: they shape the goal only
         for _ in range(length):
-            world.step(sample_actions(world.render(sim.image_size), rng, 1)[0])
+            world.step(sample_actions(world.render(sim.image_size), rng, 1,  # hard: on the
+                                      mask=world.pick_mask(sim.image_size))[0])  # segmentation
         state = world.get_state()
         world.apply_dr(params)
         world.set_state(state)
