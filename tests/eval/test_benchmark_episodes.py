@@ -46,3 +46,27 @@ def test_hard_episodes_are_seeded_and_replayable(tiny_dataset):
     both = make_episode_set(tiny_dataset, EvalConfig(goals=("90",), episodes=1, dr=True),
                             randomization=hard)
     assert "level" not in dr_only.episodes[0].dr and both.episodes[0].dr["level"] == "hard"
+
+
+def test_rollout_picks_on_the_rope_segmentation_under_hard(tiny_dataset):
+    from ropelab.config import PlanConfig
+    from ropelab.eval.rollout import run_episode
+    from ropelab.plan.controllers import build_controller
+    from ropelab.sim import RopeWorld, camera
+
+    eset = make_episode_set(tiny_dataset, EvalConfig(goals=("C",), episodes=1),
+                            randomization=RandomizationConfig(level="hard"))
+    episode = eset.episodes[0]
+    world = RopeWorld(eset.sim)
+    try:
+        record = run_episode(build_controller("random", PlanConfig(), EvalConfig()), world,
+                             episode, actions=4)
+        world.apply_dr(episode.dr)  # replay: every executed pick was on the rope's pixels
+        world.set_state(episode.start_state)
+        for action in record["actions"]:
+            row, col = camera.uv_to_pixel(np.asarray(action[:2]), eset.sim.image_size)
+            assert world.pick_mask()[row, col]
+            world.step(np.asarray(action, dtype=np.float32))
+        np.testing.assert_allclose(world.links(), record["final_links"], atol=0)  # exact replay
+    finally:
+        world.close()
