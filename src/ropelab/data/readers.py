@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ropelab.config import RandomizationConfig, SimConfig, from_dict
+from ropelab.data.identity import randomized
 from ropelab.data.layout import DR_FILE, branch_count, read_manifest
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json
@@ -125,9 +126,9 @@ class Dataset:
 
     @property
     def randomization(self) -> RandomizationConfig | None:
-        """The DR ranges, or None when collected without DR."""
+        """The DR ranges (and level), or None when collected without randomization."""
         cfg = self.manifest["config"]
-        return from_dict(RandomizationConfig, cfg["randomization"]) if cfg["data"]["dr"] else None
+        return from_dict(RandomizationConfig, cfg["randomization"]) if randomized(cfg) else None
 
 
 def open_dataset(root: str | os.PathLike, image_size: int | None = None) -> Dataset:

@@ -1,73 +1,31 @@
-"""Headless rendering: choose the GL backend, own the renderers, and `doctor()`.
+"""Headless rendering: the renderers of the top camera, and `doctor()`.
 
-MuJoCo reads `MUJOCO_GL` once, when `mujoco` is first imported, so `choose_backend()` runs on
-import of `ropelab.sim` (this module is imported before anything that imports mujoco):
-
-1. `MUJOCO_GL` already set: respected as is.
-2. else EGL, if a throw-away subprocess can create an EGL context within a timeout (Mesa's
-   EGL renders on the CPU without a GPU or a display);
-3. else OSMesa, with one warning.
-
-The probe runs in a subprocess so that a broken driver can never hang or crash the caller;
-the choice is written to `os.environ`, so worker processes (spawned) inherit it and skip the
-probe. `LP_NUM_THREADS=0` is set too (unless set): Mesa's llvmpipe then rasterises in the
-calling thread, which is faster for tiny images and does not oversubscribe cores when one
-renderer runs per worker; with the scene settings below and in scene.py it makes rendering a
-small part of collection (docs/benchmarks.md, "Collection", "Figures behind code comments").
+The GL backend is chosen by `ropelab.sim.backend` (imported first, before MuJoCo loads);
+`choose_backend` is re-exported here for the callers that probe it. Shadows, reflections and the
+skybox are switched off per scene and the scene buffer is small, which makes rendering a small
+part of collection (docs/benchmarks.md, "Collection", "Figures behind code comments").
 """
 
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 import time
-import warnings
 
-_PROBE_TIMEOUT_S = 30.0  # a healthy EGL start takes < 2 s; anything slower counts as broken
-_PROBE = (
-    "import os; os.environ['MUJOCO_GL'] = 'egl'; import mujoco; "
-    "c = mujoco.GLContext(8, 8); c.make_current(); c.free()"
-)
-_chosen: str | None = None
+from ropelab.sim.backend import choose_backend  # first: MuJoCo reads MUJOCO_GL on import
 
+import mujoco
+import numpy as np
 
-def choose_backend() -> str:
-    """The GL backend for MuJoCo ('egl', 'osmesa', or the user's MUJOCO_GL); sets the env."""
-    global _chosen
-    if _chosen is not None:
-        return _chosen
-    os.environ.setdefault("LP_NUM_THREADS", "0")
-    backend = os.environ.get("MUJOCO_GL", "").strip().lower()
-    if not backend:
-        backend = "egl" if _egl_works() else "osmesa"
-        if backend == "osmesa":
-            warnings.warn("ropelab: EGL is not usable here; rendering with OSMesa (slower). "
-                          "Install libegl1 and libgl1-mesa-dri for EGL.", stacklevel=2)
-        os.environ["MUJOCO_GL"] = backend
-    if backend in ("egl", "osmesa"):
-        os.environ.setdefault("PYOPENGL_PLATFORM", backend)
-    _chosen = backend
-    return backend
+from ropelab.config import SimConfig
+from ropelab.sim.scene import build_model
 
-
-def _egl_works() -> bool:
-    try:
-        res = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True,
-                             timeout=_PROBE_TIMEOUT_S, env={**os.environ, "MUJOCO_GL": "egl"})
-    except (subprocess.TimeoutExpired, OSError):
-        return False
-    return res.returncode == 0
-
-
-choose_backend()
-
-import mujoco  # noqa: E402  (after choose_backend: MuJoCo reads MUJOCO_GL on import)
-import numpy as np  # noqa: E402
+__all__ = ["SceneRenderer", "choose_backend", "doctor"]
 
 _OFF_FLAGS = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
               mujoco.mjtRndFlag.mjRND_SKYBOX)
-_MAX_GEOMS = 256  # scene buffer: the rope scene has 30 geoms
+_MAX_GEOMS = 256  # scene buffer: the rope scene has 33 geoms
+SHADOW_MAP_PX = 256  # shadow map of a shadow renderer (the hard visuals), texels a side: ~2 mm
 
 
 def _gl_context_class() -> type:
@@ -94,18 +52,25 @@ class SceneRenderer:
     the model's `vis.global_.offwidth/offheight` at context creation), so any figure size works.
     """
 
-    def __init__(self, model: mujoco.MjModel, size: int) -> None:
+    def __init__(self, model: mujoco.MjModel, size: int, shadows: bool = False) -> None:
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), size)
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), size)
         self.size = size
         self._model = model
         self._gl = _gl_context_class()(size, size)
         self._gl.make_current()
+        # The shadow map is sized when the context is made; only a shadow renderer gets one.
+        shadow_px = int(model.vis.quality.shadowsize)
+        if shadows:
+            model.vis.quality.shadowsize = SHADOW_MAP_PX
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        model.vis.quality.shadowsize = shadow_px
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._scene = mujoco.MjvScene(model, maxgeom=_MAX_GEOMS)
         for flag in _OFF_FLAGS:
             self._scene.flags[flag] = 0
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
+        self._segment: mujoco.MjvScene | None = None  # made on the first `segment`
         self._option = mujoco.MjvOption()
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
@@ -122,6 +87,30 @@ class SceneRenderer:
         mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
         return self._pixels[::-1].copy()  # OpenGL's row 0 is the bottom
 
+    def segment(self, data: mujoco.MjData) -> np.ndarray:
+        """int64 (size, size): the geom id seen at each pixel, -1 where no geom is (MuJoCo's
+        segmentation render: each geom drawn unlit in a colour that encodes its index)."""
+        self._gl.make_current()
+        if self._segment is None:
+            self._segment = mujoco.MjvScene(self._model, maxgeom=_MAX_GEOMS)
+            for flag in _OFF_FLAGS:
+                self._segment.flags[flag] = 0
+            for flag in (mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_IDCOLOR):
+                self._segment.flags[flag] = 1
+        mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera,
+                               mujoco.mjtCatBit.mjCAT_ALL, self._segment)
+        mujoco.mjr_render(self._rect, self._segment, self._context)
+        pixels = np.empty((self.size, self.size, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(pixels, None, self._rect, self._context)
+        code = pixels[::-1].astype(np.int64)
+        index = code[..., 0] + (code[..., 1] << 8) + (code[..., 2] << 16) - 1  # scene geom
+        geom_ids = np.full(self._segment.ngeom + 1, -1, dtype=np.int64)  # [-1] = background
+        for i in range(self._segment.ngeom):
+            g = self._segment.geoms[i]
+            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                geom_ids[i] = g.objid
+        return geom_ids[np.where(index < 0, -1, np.minimum(index, self._segment.ngeom))]
+
     def close(self) -> None:
         """Free the GL resources (idempotent)."""
         if self._gl is not None:
@@ -134,9 +123,6 @@ class SceneRenderer:
 def doctor() -> dict:
     """Backend, versions, and whether (and how fast) a 64x64 rope render works here."""
     import gymnasium
-
-    from ropelab.config import SimConfig
-    from ropelab.sim.scene import build_model
 
     report: dict = {
         "backend": choose_backend(),

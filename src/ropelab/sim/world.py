@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import math
 
-from ropelab.sim import render  # noqa: F401  (first: picks the GL backend before mujoco loads)
+from ropelab.sim import backend  # noqa: F401  (first: picks the GL backend before mujoco loads)
 
 import mujoco
 import numpy as np
 
 from ropelab.config import RandomizationConfig, SimConfig
-from ropelab.sim import camera, randomize, scene
+from ropelab.sim import camera, chain, randomize, render, scene
 from ropelab.sim.actions import nearest_link
 
 # Physics state: MuJoCo's full physics (qpos, qvel, act, time) plus the solver warm start, so
@@ -45,9 +45,11 @@ class RopeWorld:
         self.data = mujoco.MjData(self.model)
         self.link_body_ids = np.array(
             [self.model.body(f"B{i}").id for i in range(self.sim.n_links)], dtype=np.int64)
+        self.rope_geom_ids = np.array(
+            [self.model.geom(f"G{i}").id for i in range(self.sim.n_links)], dtype=np.int64)
         self._cam_id = self.model.camera("top").id
         self._dr: dict | None = None
-        self._renderers: dict[int, render.SceneRenderer] = {}
+        self._renderers: dict[tuple[int, bool], render.SceneRenderer] = {}  # (size, shadows)
         mujoco.mj_forward(self.model, self.data)
 
     # -- episodes -------------------------------------------------------------------------
@@ -62,7 +64,8 @@ class RopeWorld:
         the straight rope, so the result stays a pure function of the generator.
         """
         if self.randomization is not None:
-            self.apply_dr(randomize.draw_dr(self.randomization, rng, self.sim.n_links))
+            self.apply_dr(randomize.draw_dr(self.randomization, rng, self.sim.n_links,
+                                            self.sim.table_half_m))
         else:
             self.apply_dr(None)
         sim = self.sim
@@ -138,11 +141,32 @@ class RopeWorld:
         mujoco.mj_forward(self.model, self.data)
 
     def render(self, size: int | None = None) -> np.ndarray:
-        """uint8 (size, size, 3) RGB from the top camera (default: SimConfig.image_size)."""
+        """uint8 (size, size, 3) RGB from the top camera (default: SimConfig.image_size); with
+        a shadow pass where the randomization asks for shadows (the hard level)."""
+        return self._renderer(size).render(self.data)
+
+    def rope_pixels(self, size: int | None = None) -> np.ndarray:
+        """bool (size, size): the pixels where the top camera sees a rope geom, from MuJoCo's
+        segmentation render of the same view as `render` (what a grasp module that finds the
+        rope would report; distractors and the table are other geoms)."""
+        return np.isin(self.segmentation(size), self.rope_geom_ids)
+
+    def segmentation(self, size: int | None = None) -> np.ndarray:
+        """int64 (size, size): the geom id the top camera sees at each pixel, -1 for none."""
+        return self._renderer(size).segment(self.data)
+
+    def pick_mask(self, size: int | None = None) -> np.ndarray | None:
+        """Where picks are drawn now: the rope's segmentation under the hard visuals
+        (docs/evaluation.md, "Hard visuals"), else None: the image's threshold mask, CFM's
+        rule, which the none and dr levels keep valid (sim.actions)."""
+        return self.rope_pixels(size) if randomize.segmented_picks(self._dr) else None
+
+    def _renderer(self, size: int | None) -> render.SceneRenderer:
         size = self.sim.image_size if size is None else int(size)
-        if size not in self._renderers:
-            self._renderers[size] = render.SceneRenderer(self.model, size)
-        return self._renderers[size].render(self.data)
+        key = (size, randomize.casts_shadows(self._dr))
+        if key not in self._renderers:
+            self._renderers[key] = render.SceneRenderer(self.model, *key)
+        return self._renderers[key]
 
     # -- domain randomization ----------------------------------------------------------------
     def dr_params(self) -> dict | None:
@@ -170,19 +194,17 @@ class RopeWorld:
         mujoco.mj_forward(self.model, self.data)
 
     def set_links(self, links: np.ndarray) -> None:
-        """Lay the rope flat, at rest, along the link centres `links` (n_links, 2) metres: each
-        link points along the shape's local direction (the centred difference of its
-        neighbours), link 0 at links[0]. The chain keeps its own link spacing, so a shape
-        whose centres are not `link_spacing_m` apart is followed as closely as the chain
-        allows; `links()` afterwards is the shape the goal really has."""
+        """Lay the rope flat, at rest, along the link centres `links` (n_links, 2) metres, link
+        0 at the start: the chain whose centres are nearest `links` in least squares
+        (`chain.fit_chain`; a bent chain cannot match centres that are all one spacing
+        apart exactly), so `links()` afterwards is the shape the goal really has."""
         links = np.asarray(links, dtype=np.float64)
         if links.shape != (self.sim.n_links, 2):
             raise ValueError(f"set_links needs ({self.sim.n_links}, 2) positions, got "
                              f"{links.shape}")
-        tangent = np.gradient(links, axis=0)
-        heading = np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))
+        origin, heading = chain.fit_chain(links, self.sim.link_spacing_m)
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[0:2] = links[0]
+        self.data.qpos[0:2] = origin
         self.data.qpos[2] = self.sim.link_radius_m
         self.data.qpos[3:7] = [math.cos(heading[0] / 2), 0.0, 0.0, math.sin(heading[0] / 2)]
         for i in range(1, self.sim.n_links):  # the z hinge of joint i turns link i
