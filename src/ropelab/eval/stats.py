@@ -117,6 +117,7 @@ class NestedSummary:
     n_seeds_ref: int = 0  # rows of the reference operand(s): b in a - b, noop/oracle in G
     n_resamples: int = 0
     reason: str = ""
+    n_clusters: int = 0  # units the episodes were resampled as (start states; 0: no summary)
 
     @property
     def half_width(self) -> float:
@@ -160,27 +161,56 @@ def _draw_counts(rng: np.random.Generator, n: int, n_resamples: int) -> np.ndarr
     return np.bincount(idx.ravel(), minlength=n_resamples * n).reshape(n_resamples, n)
 
 
-def _episode_counts(rng: np.random.Generator, strata: np.ndarray, n_resamples: int
-                    ) -> np.ndarray:
-    """(B, E) episode multiplicities, drawn within each stratum (keeps each one's count)."""
+def _clusters(clusters: ArrayLike | None, n_episodes: int) -> np.ndarray:
+    """(E,) int cluster index per episode: every episode its own without labels."""
+    if clusters is None:
+        return np.arange(n_episodes)
+    c = np.asarray(clusters)
+    if c.shape != (n_episodes,):
+        raise ValueError(f"clusters: expected one label per episode ({n_episodes}), got shape "
+                         f"{c.shape}")
+    return np.unique(c, return_inverse=True)[1].ravel()
+
+
+def _episode_counts(rng: np.random.Generator, strata: np.ndarray, clusters: np.ndarray,
+                    n_resamples: int) -> np.ndarray:
+    """(B, E) episode multiplicities: clusters drawn with replacement, every episode of a
+    drawn cluster taken as often as its cluster was drawn.
+
+    Clusters that each lie in one stratum are drawn within their stratum (keeps each one's
+    count); a cluster that spans strata (a start state shared by the goals) makes the clusters
+    be drawn over all strata at once, which keeps each stratum's count when every cluster holds
+    the same number of episodes of each stratum (the design: episode j of every goal shares a
+    start). Singleton clusters in episode order make this the flat draw within strata, draw
+    for draw.
+    """
     counts = np.zeros((n_resamples, strata.size))
-    for label in np.unique(strata):
-        idx = np.flatnonzero(strata == label)
-        counts[:, idx] = _draw_counts(rng, idx.size, n_resamples)
+    spans = any(np.unique(strata[clusters == c]).size > 1 for c in np.unique(clusters))
+    groups = [np.ones(strata.size, bool)] if spans else [strata == s for s in np.unique(strata)]
+    for members in groups:
+        idx = np.flatnonzero(members)
+        labels, local = np.unique(clusters[idx], return_inverse=True)
+        counts[:, idx] = _draw_counts(rng, labels.size, n_resamples)[:, local.ravel()]
     return counts
 
 
-def _replicate_means(operands: Sequence[np.ndarray], strata: np.ndarray, n_resamples: int,
-                     bootstrap_seed: int, paired_seeds: bool) -> list[np.ndarray]:
+def n_clusters(clusters: ArrayLike | None, n_episodes: int) -> int:
+    """How many clusters (distinct start states) `clusters` labels; E without labels."""
+    return int(np.unique(_clusters(clusters, n_episodes)).size)
+
+
+def _replicate_means(operands: Sequence[np.ndarray], strata: np.ndarray, clusters: np.ndarray,
+                     n_resamples: int, bootstrap_seed: int, paired_seeds: bool
+                     ) -> list[np.ndarray]:
     """Per operand, (B,) bootstrap replicates of its mean of per-seed means.
 
-    One set of episode multiplicities is drawn first and applied to every operand (episodes
-    are paired); then seeds are drawn for each operand independently (independent trainings),
+    One set of episode multiplicities (`_episode_counts`: start-state clusters) is drawn
+    first and applied to every operand (episodes are paired); then seeds are drawn for each operand independently (independent trainings),
     or once for all when `paired_seeds`. Each operand's replicate is the mean over resampled
     seeds of the mean over resampled episodes.
     """
     rng = np.random.default_rng(bootstrap_seed)
-    counts = _episode_counts(rng, strata, n_resamples)
+    counts = _episode_counts(rng, strata, clusters, n_resamples)
     n_ep = strata.size
     out, weights = [], None
     for x in operands:
@@ -205,26 +235,30 @@ def _check_resamples(n_resamples: int) -> None:
 
 def _interval(mean: float, replicates: np.ndarray, n_seeds: int, n_seeds_ref: int,
               n_episodes: int, seed_means: tuple[float, ...], n_resamples: int,
-              reason: str = "") -> NestedSummary:
-    if n_episodes < 2:
+              reason: str = "", n_units: int | None = None) -> NestedSummary:
+    """`n_units`: the clusters the episodes were drawn as (default: every episode its own)."""
+    units = n_episodes if n_units is None else n_units
+    if n_episodes < 2 or units < 2:
         nan = float("nan")
+        why = "fewer than 2 episodes" if n_episodes < 2 else "fewer than 2 start states"
         return NestedSummary(mean, nan, nan, n_seeds, n_episodes, seed_means, n_seeds_ref,
-                             n_resamples, reason or "fewer than 2 episodes: no interval")
+                             n_resamples, reason or f"{why}: no interval", units)
     low, high = _percentile_interval(replicates)
     # Hesterberg's expanded percentile interval ("What teachers should know about the
     # bootstrap", 2015): the percentile interval is too narrow in small samples by about
-    # z / t_{E-1} * sqrt((E-1)/E) (18% at E = 10 episodes, 1% at E = 150); widening both sides
-    # about the mean by the inverse makes one seed's interval match the t interval it replaces.
+    # z / t_{n-1} * sqrt((n-1)/n) (18% at n = 10, 1% at n = 150); widening both sides about
+    # the mean by the inverse makes one seed's interval match the t interval it replaces. n is
+    # the number of units resampled: episodes, or the start states they are clustered in.
     # (Infinite endpoints of an unbounded ratio stay infinite.)
-    widen = t975(n_episodes - 1) / Z975 * math.sqrt(n_episodes / (n_episodes - 1))
+    widen = t975(units - 1) / Z975 * math.sqrt(units / (units - 1))
     with np.errstate(invalid="ignore"):
         low, high = mean - widen * (mean - low), mean + widen * (high - mean)
     return NestedSummary(mean, low, high, n_seeds, n_episodes, seed_means, n_seeds_ref,
-                         n_resamples, reason)
+                         n_resamples, reason, units)
 
 
 def nested_summary(values: ArrayLike, *, strata: ArrayLike | None = None,
-                   n_resamples: int = BOOTSTRAP_RESAMPLES,
+                   clusters: ArrayLike | None = None, n_resamples: int = BOOTSTRAP_RESAMPLES,
                    bootstrap_seed: int = BOOTSTRAP_SEED) -> NestedSummary:
     """Mean of per-seed means of values[seed, episode] with a two-level bootstrap interval.
 
@@ -237,7 +271,12 @@ def nested_summary(values: ArrayLike, *, strata: ArrayLike | None = None,
     replication for the training randomness: the seed draw carries the seed-to-seed variance,
     the episode draw the variance of the episode list. `strata` (one label per episode, e.g.
     its goal) makes episodes be drawn within each stratum, so a pooled estimate keeps the
-    design's fixed number of episodes per goal.
+    design's fixed number of episodes per goal. `clusters` (one label per episode: its start
+    state) resamples clusters instead of episodes: every episode of a drawn start comes along
+    (`_episode_counts`), so the interval carries the start-to-start variance that episodes
+    sharing a start have in common; without labels every episode is its own cluster (the flat
+    episode bootstrap, which treats episodes of one start as independent and is too narrow
+    when the start matters). docs/evaluation.md, "Intervals".
 
     With one seed (or a 1-D controller result) this is the percentile bootstrap over
     episodes, expanded by t_{0.975,E-1} / z_0.975 * sqrt(E / (E-1)) (`_interval`), which makes
@@ -248,16 +287,17 @@ def nested_summary(values: ArrayLike, *, strata: ArrayLike | None = None,
     """
     _check_resamples(n_resamples)
     x = _rows(values, "values")
-    strata_ = _strata(strata, x.shape[1])
+    strata_, clusters_ = _strata(strata, x.shape[1]), _clusters(clusters, x.shape[1])
     per_seed = x.mean(axis=1)
     mean = float(per_seed.mean())
-    return _interval(mean, _replicate_means([x], strata_, n_resamples, bootstrap_seed, False)[0],
-                     x.shape[0], 0, x.shape[1], tuple(float(m) for m in per_seed),
-                     n_resamples)
+    reps = _replicate_means([x], strata_, clusters_, n_resamples, bootstrap_seed, False)[0]
+    return _interval(mean, reps, x.shape[0], 0, x.shape[1], tuple(float(m) for m in per_seed),
+                     n_resamples, n_units=n_clusters(clusters_, x.shape[1]))
 
 
 def nested_difference(a: ArrayLike, b: ArrayLike, *, paired_seeds: bool = False,
-                      strata: ArrayLike | None = None, n_resamples: int = BOOTSTRAP_RESAMPLES,
+                      strata: ArrayLike | None = None, clusters: ArrayLike | None = None,
+                      n_resamples: int = BOOTSTRAP_RESAMPLES,
                       bootstrap_seed: int = BOOTSTRAP_SEED) -> NestedSummary:
     """a - b (means of per-seed means) on the same episodes, with the two-level interval.
 
@@ -271,6 +311,7 @@ def nested_difference(a: ArrayLike, b: ArrayLike, *, paired_seeds: bool = False,
     from the same trained model (one run evaluated two ways, e.g. two planners): then one seed
     draw serves both and the seed effect cancels like the episode effect. `seed_means` are
     a's seeds each minus b's mean of per-seed means (row-wise a_s - b_s when seeds are paired).
+    `strata` and `clusters` as in `nested_summary`.
     """
     _check_resamples(n_resamples)
     xa, xb = _rows(a, "a"), _rows(b, "b")
@@ -279,18 +320,19 @@ def nested_difference(a: ArrayLike, b: ArrayLike, *, paired_seeds: bool = False,
     if paired_seeds and xa.shape[0] != xb.shape[0]:
         raise ValueError(f"paired_seeds needs as many seeds in a ({xa.shape[0]}) as in b "
                          f"({xb.shape[0]})")
-    strata_ = _strata(strata, xa.shape[1])
+    strata_, clusters_ = _strata(strata, xa.shape[1]), _clusters(clusters, xa.shape[1])
     ma, mb = xa.mean(axis=1), xb.mean(axis=1)
     per_seed = ma - mb if paired_seeds else ma - mb.mean()
-    ra, rb = _replicate_means([xa, xb], strata_, n_resamples, bootstrap_seed,
+    ra, rb = _replicate_means([xa, xb], strata_, clusters_, n_resamples, bootstrap_seed,
                               paired_seeds)
     return _interval(float(ma.mean() - mb.mean()), ra - rb, xa.shape[0], xb.shape[0],
-                     xa.shape[1], tuple(float(m) for m in per_seed), n_resamples)
+                     xa.shape[1], tuple(float(m) for m in per_seed), n_resamples,
+                     n_units=n_clusters(clusters_, xa.shape[1]))
 
 
 def gap_closure(method: ArrayLike, noop: ArrayLike, oracle: ArrayLike,
                 oracle_mask: ArrayLike | None = None, *, strata: ArrayLike | None = None,
-                rel_tol: float = GAP_REL_TOL, n_resamples: int = BOOTSTRAP_RESAMPLES,
+                clusters: ArrayLike | None = None, rel_tol: float = GAP_REL_TOL, n_resamples: int = BOOTSTRAP_RESAMPLES,
                 bootstrap_seed: int = BOOTSTRAP_SEED) -> NestedSummary:
     """G = (noop - method) / (noop - oracle): the share of the noop-to-oracle gap closed.
 
@@ -301,7 +343,8 @@ def gap_closure(method: ArrayLike, noop: ArrayLike, oracle: ArrayLike,
     `oracle_mask` (bool per episode) names the episodes the oracle was run on (`oracle` is
     ignored elsewhere): numerator and denominator both use those episodes only, and
     `n_episodes` says how many normalised G. The interval resamples the method's seeds and the
-    episodes, with the same episode draw for method, noop and oracle (one paired ratio).
+    episodes, with the same episode draw for method, noop and oracle (one paired ratio);
+    `strata` and `clusters` as in `nested_summary` (a start drawn for one is drawn for all).
 
     G is undefined (nan, with `reason`) when noop - oracle <= rel_tol * |mean noop|: the oracle
     does not beat doing nothing on these episodes, and dividing by ~0 would only amplify
@@ -323,7 +366,8 @@ def gap_closure(method: ArrayLike, noop: ArrayLike, oracle: ArrayLike,
         return NestedSummary(nan, nan, nan, np.atleast_2d(xm).shape[0], 0, (), xn.shape[0],
                              n_resamples, "no episode has an oracle result")
     xm = _rows(xm[..., mask], "method")
-    strata_ = _strata(strata, n_ep)[mask]
+    strata_, clusters_ = _strata(strata, n_ep)[mask], _clusters(clusters, n_ep)[mask]
+    units = n_clusters(clusters_, n_used)
     xn, xo = xn[:, mask], _rows(xo[..., mask], "oracle")
     noop_mean, oracle_mean = xn.mean(axis=1).mean(), xo.mean(axis=1).mean()
     den, tol = noop_mean - oracle_mean, rel_tol * abs(noop_mean)
@@ -332,9 +376,10 @@ def gap_closure(method: ArrayLike, noop: ArrayLike, oracle: ArrayLike,
     if not den > tol:
         return NestedSummary(nan, nan, nan, xm.shape[0], n_used, per_seed, xn.shape[0],
                              n_resamples, f"noop - oracle = {den:.3g} <= {tol:.3g} "
-                             f"({rel_tol:g} of noop's mean): the oracle does not beat noop")
-    rm, rn, ro = _replicate_means([xm, xn, xo], strata_, n_resamples, bootstrap_seed,
-                                  False)
+                             f"({rel_tol:g} of noop's mean): the oracle does not beat noop",
+                             units)
+    rm, rn, ro = _replicate_means([xm, xn, xo], strata_, clusters_, n_resamples,
+                                  bootstrap_seed, False)
     num_b, den_b = rn - rm, rn - ro
     ok = den_b > rel_tol * np.abs(rn)
     reps = np.where(ok, num_b / np.where(ok, den_b, 1.0), np.sign(num_b) * np.inf)
@@ -342,14 +387,16 @@ def gap_closure(method: ArrayLike, noop: ArrayLike, oracle: ArrayLike,
     reason = (f"{bad} of {n_resamples} resamples had noop - oracle <= {rel_tol:g} of noop's "
               "mean (G = +-inf there)") if bad else ""
     return _interval(float((noop_mean - xm.mean(axis=1).mean()) / den), reps, xm.shape[0],
-                     xn.shape[0], n_used, per_seed, n_resamples, reason)
+                     xn.shape[0], n_used, per_seed, n_resamples, reason, units)
 
 
 POOLED = "all"  # the key of the pooled entry of `by_goal`
 
 
 def by_goal(stat: Callable[..., NestedSummary], *operands: Mapping[str, ArrayLike],
-            goals: Sequence[str] | None = None, **kwargs: object) -> dict[str, NestedSummary]:
+            goals: Sequence[str] | None = None,
+            clusters: Mapping[str, ArrayLike] | None = None,
+            **kwargs: object) -> dict[str, NestedSummary]:
     """`stat` per goal and over all goals pooled (key "all"), e.g.
     `by_goal(gap_closure, method, noop, oracle)` with each operand goal -> [seed, ]episode.
 
@@ -357,17 +404,23 @@ def by_goal(stat: Callable[..., NestedSummary], *operands: Mapping[str, ArrayLik
     is the same trained model in every goal, so seed draws are shared across goals) and
     passes the goal of each episode as `strata`: episodes are redrawn within their goal, so
     the pooled estimate keeps the design's episodes per goal instead of adding the variance of
-    a random goal mix the design does not have. Goals: `goals`, else those every operand has,
-    in the first operand's order. kwargs (n_resamples, bootstrap_seed, ...) go to `stat`.
+    a random goal mix the design does not have. `clusters` (goal -> one start-state label per
+    episode) resamples start states, per goal and pooled; pooled, a start shared by several
+    goals is one cluster, drawn with all its goals' episodes together. Goals: `goals`, else
+    those every operand has, in the first operand's order. kwargs (n_resamples,
+    bootstrap_seed, ...) go to `stat`.
     """
     keys = list(goals) if goals is not None else [g for g in operands[0]
                                                   if all(g in o for o in operands)]
-    out = {g: stat(*(o[g] for o in operands), **kwargs) for g in keys}
+    per_goal = {g: {} if clusters is None else {"clusters": clusters[g]} for g in keys}
+    out = {g: stat(*(o[g] for o in operands), **per_goal[g], **kwargs) for g in keys}
     if keys:
         pooled = [np.concatenate([np.asarray(o[g]) for g in keys], axis=-1) for o in operands]
         labels = np.concatenate([np.full(np.shape(operands[0][g])[-1], i)
                                  for i, g in enumerate(keys)])
-        out[POOLED] = stat(*pooled, strata=labels, **kwargs)
+        starts = {} if clusters is None else {
+            "clusters": np.concatenate([np.asarray(clusters[g]) for g in keys])}
+        out[POOLED] = stat(*pooled, strata=labels, **starts, **kwargs)
     return out
 
 
