@@ -153,13 +153,30 @@ class EvalConfig:
     episodes: int = 20  # episodes per goal (CFM: 1,000)
     seed: int = 0  # seeds the episode list
     workers: int = 0  # episode worker processes; 0 means all cores
-    oracle_candidates: int = 100  # K for the (expensive) oracle controller
+    # the oracle-K rule (study.plan): the reference searches at least as wide as any planner
+    oracle_candidates: int = 0  # the oracles' K; 0 = the rows' largest plan.candidates
+    # True: a row whose plan.candidates exceeds the oracle's K is normalised by an oracle
+    # with its own K (the row "oracle K=N"); False: such a study is refused
+    oracle_match: bool = key_neutral(False)  # G of such a row against an oracle of its K
     oracle_cem_horizon: int = 3  # the oracle_cem controller: CEM over this many true-sim steps
     oracle_cem_iterations: int = 1  # its CEM rounds (each simulates K x horizon drags)
     # the oracle controllers on the first N episodes of each goal only (0 = all): a documented
     # subset when their cost would blow a budget; G is then normalised on that subset
     oracle_episodes: int = key_neutral(0)
     dr: bool = False  # draw the evaluation episodes under domain randomization
+    # success: the final geom error per link (mm) below a threshold (docs/evaluation.md,
+    # "Success rates"): strict is about the greedy oracle's own finish on straight goals,
+    # loose about the goal's shape roughly laid in place
+    success_strict_mm: float = key_neutral(10.0)  # half the 20 mm link spacing
+    success_loose_mm: float = key_neutral(40.0)  # two link spacings, 8% of the 0.5 m rope
+
+    def success_thresholds_mm(self) -> tuple[float, float]:
+        """(strict, loose) thresholds of the per-link final geom error, mm."""
+        return self.success_strict_mm, self.success_loose_mm
+
+    def oracle_k(self, plan_candidates: int) -> int:
+        """The oracle's K: `oracle_candidates`, or `plan_candidates` when that is 0 (auto)."""
+        return self.oracle_candidates or plan_candidates
 
 
 def _default_model() -> MethodConfig:

@@ -5,15 +5,18 @@ Writes into `out`:
 - `results.json`: config, who ran (method + run path, or controller), the episode digest, DR
   facts (episodes under DR? model trained with DR? test split collected with DR?), per-goal
   summaries and every episode's record (errors after actions 0..A, actions, IoU, XOR),
-- `episodes.csv` (one row per episode), `summary.csv` (per goal: n, mean, s.e., 95% CI of the
-  final geom error, mean IoU and XOR), `table.md` (paper layout), `curves.png`,
+- `episodes.csv` (one row per episode: the final geom error, IoU, XOR, seconds, the error
+  after every action, the final chamfer distance and success at each `EvalConfig` threshold),
+  `summary.csv` (per goal: n, mean, s.e., 95% CI of the final geom error, mean IoU and XOR,
+  mean chamfer distance, success rates), `table.md` (paper layout), `curves.png`,
 - `frames/<goal>.npy`: every frame of each goal's first episode (for the Figure-5 grid) and
   `examples/<goal>.png`: that episode as a strip with the actions drawn and the goal.
 
 Episodes: generated from `cfg.eval` and the data set's test split, unless `episodes_file` is
 given, in which case that list is run as is (its goals and counts win over `cfg.eval`). The
-oracle is expensive, so its records are cached per (episode digest, oracle K, actions) in
-`oracle_cache/` beside the episode file (or in `out`); with `eval.oracle_episodes` N the
+oracle is expensive, so its records are cached per episode digest and the config fields its
+registry entry names (`depends_on`: for the oracle its K and the actions) in `oracle_cache/`
+beside the episode file (or in `out`); `eval.oracle_candidates` 0 is `plan.candidates`; with `eval.oracle_episodes` N the
 oracle controllers run only the first N episodes of each goal (`results.json` keeps the full
 list's digest, so the rows still pair, and its eval config names N).
 """
@@ -21,6 +24,7 @@ list's digest, so the rows still pair, and its eval config names N).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 from pathlib import Path
 from typing import Any
@@ -35,6 +39,7 @@ from ropelab.eval.results import (RESULTS_FORMAT, error_curves, load_summary,
 from ropelab.eval.episodes import EpisodeSet, load_episodes, make_episode_set, save_episodes
 from ropelab.eval.figures import curves_by_goal
 from ropelab.eval.rollout import rollout
+from ropelab.eval.shape import chamfer_distance, succeeded, success_column
 from ropelab.eval.tables import markdown_table
 from ropelab.plan.controllers import CONTROLLERS
 from ropelab.sim.draw import save_png, strip
@@ -93,13 +98,26 @@ def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
         f.write(buf.getvalue())
 
 
+def _setting(cfg: Config, fields: str | tuple[str, ...]) -> Any:
+    """The value of a dotted config field ("eval.oracle_candidates"), or a list of them."""
+    if isinstance(fields, tuple):
+        return [_setting(cfg, f) for f in fields]
+    section, name = fields.split(".", 1)
+    return getattr(getattr(cfg, section), name)
+
+
+def cache_key(cfg: Config, eset: EpisodeSet, controller: str) -> str:
+    """What a run-free controller's records depend on, hashed: the episode list and the fields
+    its registry entry names (`depends_on`), else every plan and eval field."""
+    fields = CONTROLLERS.get(controller).meta.get("depends_on")
+    settings = ({k: _setting(cfg, f) for k, f in fields.items()} if fields is not None
+                else {"plan": to_dict(cfg.plan), "eval": to_dict(cfg.eval)})
+    return config_hash({"digest": eset.digest, **settings})
+
+
 def _oracle_records(cfg: Config, eset: EpisodeSet, cache_dir: Path, keep: set[str],
                     progress: bool, name: str = "oracle") -> list[dict[str, Any]]:
-    search = ({"horizon": cfg.eval.oracle_cem_horizon,
-               "cem": [cfg.eval.oracle_cem_iterations, cfg.plan.cem_elites]}
-              if name == "oracle_cem" else {})
-    key = config_hash({"digest": eset.digest, "k": cfg.eval.oracle_candidates,
-                       "actions": cfg.plan.actions, **search})
+    key = cache_key(cfg, eset, name)
     records_path = cache_dir / f"{name}-{key}.json"
     frames_path = cache_dir / f"{name}-{key}-frames.npz"
     if records_path.is_file() and frames_path.is_file():
@@ -145,6 +163,8 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
         "method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None,
         "train_seed": None, "method_config": None}
     label = label or controller or facts["method"]
+    cfg = dataclasses.replace(cfg, eval=dataclasses.replace(
+        cfg.eval, oracle_candidates=cfg.eval.oracle_k(cfg.plan.candidates)))
     # a true-simulator search runs the first eval.oracle_episodes of each goal; without a
     # model its records depend on the episodes alone, so they are cached beside them
     oracle = controller is not None and CONTROLLERS.get(controller).meta.get("oracle", False)
@@ -157,7 +177,12 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
                           run=Path(run).resolve() if run is not None else None,
                           device=cfg.train.device, keep_frames=keep, progress=progress)
 
-    summary = summarize_records(records)
+    by_id = {e.id: e for e in eset.episodes}
+    for r in records:  # measures of the final state beside the rollout's own
+        episode = by_id[r["id"]]
+        r["final_chamfer"] = chamfer_distance(np.asarray(r["final_links"]), episode.goal_links)
+        r["start_trajectory"] = episode.start_trajectory
+    summary = summarize_records(records, eset.sim.n_links, cfg.eval.success_thresholds_mm())
     _write_outputs(out, cfg, eset, records, summary, label, run, controller, facts)
     return out
 
@@ -196,18 +221,21 @@ def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[
     }
     write_json(out / "results.json", results)
     n_actions = max(len(r["errors"]) for r in records)
+    thresholds = cfg.eval.success_thresholds_mm()
+    successes = [success_column(t) for t in thresholds]
+    n_links = eset.sim.n_links
     _write_csv(out / "episodes.csv",
                ["id", "goal", "index", "final_error", "iou", "xor", "seconds",
-                *[f"error_{t}" for t in range(n_actions)]],
+                *[f"error_{t}" for t in range(n_actions)], "final_chamfer", *successes],
                [[r["id"], r["goal"], r["index"], f"{r['final_error']:.6f}", f"{r['iou']:.6f}",
-                 r["xor"], f"{r['seconds']:.3f}", *[f"{e:.6f}" for e in r["errors"]]]
+                 r["xor"], f"{r['seconds']:.3f}", *[f"{e:.6f}" for e in r["errors"]],
+                 f"{r['final_chamfer']:.6f}",
+                 *[int(succeeded(r["final_error"], n_links, t)) for t in thresholds]]
                 for r in records])
-    _write_csv(out / "summary.csv",
-               ["goal", "n", "mean", "se", "ci95", "low", "high", "start_mean", "iou_mean",
-                "xor_mean"],
-               [[g, s["n"], *(f"{s[k]:.6f}" for k in ("mean", "se", "ci95", "low", "high",
-                                                      "start_mean", "iou_mean", "xor_mean"))]
-                for g, s in summary.items()])
+    columns = ("mean", "se", "ci95", "low", "high", "start_mean", "iou_mean", "xor_mean",
+               "chamfer_mean", *successes)
+    _write_csv(out / "summary.csv", ["goal", "n", *columns],
+               [[g, s["n"], *(f"{s[k]:.6f}" for k in columns)] for g, s in summary.items()])
     table = markdown_table({label: {g: load_summary(s) for g, s in summary.items()}},
                            goals=goal_order(summary))
     with atomic_write(out / "table.md", "w") as f:

@@ -4,6 +4,7 @@ report reads evaluations without torch."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -11,23 +12,32 @@ import numpy as np
 
 from ropelab.eval import stats
 from ropelab.eval.figures import Curve
+from ropelab.eval.shape import succeeded, success_column
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json
 
 RESULTS_FORMAT = "ropelab-results-v1"
 
 
-def summarize_records(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Per goal: final-error Summary fields plus mean IoU and XOR, in first-seen goal order."""
+def summarize_records(records: list[dict[str, Any]], n_links: int = 0,
+                      thresholds_mm: Sequence[float] = ()) -> dict[str, dict[str, Any]]:
+    """Per goal: final-error Summary fields plus mean IoU and XOR, in first-seen goal order;
+    with records that carry `final_chamfer`, its mean, and for each threshold the share of
+    episodes whose per-link final error (over `n_links`) is below it (eval.shape)."""
     by_goal: dict[str, list[dict[str, Any]]] = {}
     for r in records:
         by_goal.setdefault(r["goal"], []).append(r)
     out = {}
     for goal, rs in by_goal.items():
-        s = stats.summarize([r["final_error"] for r in rs])
+        final = [r["final_error"] for r in rs]
+        s = stats.summarize(final)
         out[goal] = {**s.as_dict(), "start_mean": float(np.mean([r["errors"][0] for r in rs])),
                      "iou_mean": float(np.mean([r["iou"] for r in rs])),
                      "xor_mean": float(np.mean([r["xor"] for r in rs]))}
+        if all("final_chamfer" in r for r in rs):
+            out[goal]["chamfer_mean"] = float(np.mean([r["final_chamfer"] for r in rs]))
+        for t in thresholds_mm:
+            out[goal][success_column(t)] = float(succeeded(final, n_links, t).mean())
     return out
 
 

@@ -30,7 +30,13 @@ rest of ropelab reads from the registry instead of from lists of names:
   the action (the study's cost estimate);
 - `oracle=True`: it searches in the true simulator, so `eval.oracle_episodes` applies and its
   records are cached per episode list (evaluate);
-- `needs_run=True`: it scores with a trained model (`ropelab eval --run RUN --controller X`).
+- `needs_run=True`: it scores with a trained model (`ropelab eval --run RUN --controller X`);
+- `reference=True`: one end of the gap closure G (noop is 0, the oracle 1), so the report
+  gives it no G of its own; every other controller (random, the cost ceilings) gets one;
+- `depends_on`: the config fields (dotted `section.field`, or a tuple of them) its records
+  depend on besides the episode list, by the name its cache key gives each: the key of the
+  oracles' record cache (evaluate); a true-simulator search without it is keyed on every
+  plan and eval field.
 
 A controller is told only the goal (its image, and its links where known) at `reset`: that is
 all a planner can know, and it keeps this package free of the evaluation's episode records.
@@ -242,18 +248,23 @@ def _random(ctx: ControllerContext) -> Controller:
     return RandomController()
 
 
-@CONTROLLERS.add("noop", cost=_executed_only)
+@CONTROLLERS.add("noop", reference=True, cost=_executed_only)
 def _noop(ctx: ControllerContext) -> Controller:
     return NoopController()
 
 
-@CONTROLLERS.add("oracle", oracle=True,
+ORACLE_DEPENDS_ON = {"k": "eval.oracle_candidates", "actions": "plan.actions"}
+
+
+@CONTROLLERS.add("oracle", oracle=True, reference=True, depends_on=ORACLE_DEPENDS_ON,
                  cost=lambda step, plan, e: e.oracle_candidates * step.action_s)
 def _oracle(ctx: ControllerContext) -> Controller:
     return OracleController(ctx.eval.oracle_candidates)
 
 
 @CONTROLLERS.add("oracle_cem", oracle=True,
+                 depends_on={**ORACLE_DEPENDS_ON, "horizon": "eval.oracle_cem_horizon",
+                             "cem": ("eval.oracle_cem_iterations", "plan.cem_elites")},
                  cost=lambda step, plan, e: e.oracle_candidates * e.oracle_cem_horizon
                  * (1 + e.oracle_cem_iterations) * step.action_s)
 def _oracle_cem(ctx: ControllerContext) -> Controller:
@@ -267,7 +278,8 @@ def _simulate_and_render(step: StepCosts, plan: PlanConfig, e: EvalConfig) -> fl
 
 
 for _name in IMAGE_COSTS.names():
-    CONTROLLERS.add(f"oracle_{_name}", oracle=True, cost=_simulate_and_render)(
+    CONTROLLERS.add(f"oracle_{_name}", oracle=True, depends_on=ORACLE_DEPENDS_ON,
+                    cost=_simulate_and_render)(
         lambda ctx, cost=_name: ImageCostOracle(f"oracle_{cost}", ctx.eval.oracle_candidates,
                                                 IMAGE_COSTS.get(cost).obj))
 

@@ -15,6 +15,13 @@ Each KEY hashes everything that decides the stage's output, so editing the profi
 exactly the stages it affects. Rows: the methods, the `study.variants` (a method with
 overrides) and the `study.scaling` sizes; a row whose training equals an earlier row's
 (a plan-only variant) reuses that run: its train stage is marked `reuses`.
+
+The oracle-K rule: G's reference, the oracle, must search at least as wide as every planner it
+normalises, or G measures a search handicap as model quality (a row with more candidates than
+the oracle can exceed 1 without a better model). `eval.oracle_candidates` 0 takes the largest
+`plan.candidates` among the rows; a K below a row's is refused, unless `eval.oracle_match`
+asks for an oracle with each such row's own K (`matched_oracles`), which normalises that
+row's G (`gap_oracle`) and shows in the report's tables as the row "oracle K=N".
 """
 
 from __future__ import annotations
@@ -44,6 +51,11 @@ def scaling_label(method: str, transitions: int, full: int = 0) -> str:
     """The row label of `method` trained on `transitions` of the data set's `full`
     transitions (study.scaling): the method's own label for the whole data set."""
     return method if transitions == full else f"{method} n={transitions}"
+
+
+def matched_oracle_label(candidates: int) -> str:
+    """The row of the oracle run with `candidates` for the rows of that K (eval.oracle_match)."""
+    return f"oracle K={candidates}"
 
 
 def latent_oracle_label(label: str) -> str:
@@ -167,6 +179,63 @@ class StudyPlan:
     def row(self, label: str) -> Row | None:
         return next((r for r in self.rows if r.label == label), None)
 
+    # ---- the oracle-K rule -----------------------------------------------------------------
+    def row_candidates(self) -> dict[str, int]:
+        """Each planning row's K (`plan.candidates`, a variant's override of it included), from
+        the config alone (the report reads it without the methods' code)."""
+        cfg = self.cfg
+        labels = (list(self.scaling_overrides()) + list(cfg.study.methods)
+                  + list(self.variant_overrides()))
+        out = {}
+        for label in labels:
+            k = cfg.plan.candidates
+            for o in self.variant_overrides().get(label, ()):
+                if o.startswith("plan.candidates="):
+                    try:
+                        k = int(o.split("=", 1)[1])
+                    except ValueError:
+                        raise UserError(f"study.variants.{label}: {o!r} is not a whole "
+                                        "number of candidates") from None
+            out[label] = k
+        return out
+
+    @property
+    def oracle_candidates(self) -> int:
+        """The reference oracle's K: `eval.oracle_candidates`, or with 0 the rows' largest K
+        (`plan.candidates` in a study without rows)."""
+        widest = max(self.row_candidates().values(), default=self.cfg.plan.candidates)
+        return self.cfg.eval.oracle_k(widest)
+
+    def check_oracle_k(self) -> None:
+        """UserError when the oracle searches fewer candidates than a row's planner and the
+        profile did not opt in to matched oracles (`eval.oracle_match`)."""
+        if "oracle" not in self.controllers or self.cfg.eval.oracle_match:
+            return
+        k = self.oracle_candidates
+        wider = {label: n for label, n in self.row_candidates().items() if n > k}
+        if wider:
+            label, n = max(wider.items(), key=lambda item: item[1])
+            raise UserError(f"eval.oracle_candidates={k} is below plan.candidates={n} of row "
+                            f"{label!r}: G's oracle must search at least as wide as every "
+                            f"planner; set eval.oracle_candidates={n} (or 0, the rows' largest "
+                            "K), or eval.oracle_match=true for an oracle of each row's own K")
+
+    def matched_oracles(self) -> dict[str, int]:
+        """With `eval.oracle_match`: the label of an extra oracle for each row K above the
+        reference oracle's -> that K, smallest first."""
+        if "oracle" not in self.controllers or not self.cfg.eval.oracle_match:
+            return {}
+        k = self.oracle_candidates
+        return {matched_oracle_label(n): n
+                for n in sorted({n for n in self.row_candidates().values() if n > k})}
+
+    def gap_oracle(self, label: str) -> str:
+        """The oracle row that normalises `label`'s G: its matched oracle where it searches
+        wider than the reference (`matched_oracles`), else "oracle"."""
+        n = self.row_candidates().get(label, 0)
+        matched = matched_oracle_label(n)
+        return matched if matched in self.matched_oracles() else "oracle"
+
     # ---- paths -------------------------------------------------------------------------
     def data_cfg(self, condition: str) -> Config:
         """The config a condition's data set is collected with."""
@@ -212,11 +281,15 @@ class StudyPlan:
         key = config_hash(cfg.model, cfg.train, data_name)
         return f"runs/{row.method}{seed_suffix(seed, '-')}-{condition}-{key}"
 
-    def eval_cfg(self, condition: str, plan_from: Config | None = None) -> Config:
-        """The study's config under `condition`, planning with `plan_from`'s plan settings."""
+    def eval_cfg(self, condition: str, plan_from: Config | None = None,
+                 oracle_candidates: int = 0) -> Config:
+        """The study's config under `condition`, planning with `plan_from`'s plan settings,
+        the oracles searching `oracle_candidates` (default: the reference oracle's K)."""
         return dataclasses.replace(self.cfg, plan=(plan_from or self.cfg).plan,
-                                   eval=dataclasses.replace(self.cfg.eval,
-                                                            dr=condition == "dr"))
+                                   eval=dataclasses.replace(
+                                       self.cfg.eval, dr=condition == "dr",
+                                       oracle_candidates=oracle_candidates
+                                       or self.oracle_candidates))
 
     def eval_path(self, label: str, condition: str, cfg: Config, who: str,
                   seed: int = 0, oracle: bool = False) -> str:
@@ -231,7 +304,9 @@ class StudyPlan:
     # ---- stages ------------------------------------------------------------------------
     @cached_property
     def stages(self) -> list[Stage]:
-        """Every stage in the order `Study.run` executes them."""
+        """Every stage in the order `Study.run` executes them (UserError when the oracle-K
+        rule refuses the study)."""
+        self.check_oracle_k()
         out: list[Stage] = []
         made: dict[str, str] = {}  # run path -> the train stage that makes it
         for condition in self.conditions:
@@ -246,6 +321,12 @@ class StudyPlan:
                 out.append(Stage(f"eval/{c}/{condition}", "eval", condition, path, cfg,
                                  label=c, controller=c, data=data, episodes=episodes))
                 episodes = episodes or f"{path}/episodes.json"
+            for label, k in self.matched_oracles().items():
+                cfg = self.eval_cfg(condition, oracle_candidates=k)
+                out.append(Stage(f"eval/{label}/{condition}", "eval", condition,
+                                 self.eval_path(label, condition, cfg, "oracle", oracle=True),
+                                 cfg, label=label, controller="oracle", data=data,
+                                 episodes=episodes))
             for row in self.rows:
                 own = self.row_data_cfg(row, condition)
                 row_data = self.data_path(condition, own) if own else data
