@@ -16,9 +16,10 @@ Episodes: generated from `cfg.eval` and the data set's test split, unless `episo
 given, in which case that list is run as is (its goals and counts win over `cfg.eval`). The
 oracle is expensive, so its records are cached per episode digest and the config fields its
 registry entry names (`depends_on`: for the oracle its K and the actions) in `oracle_cache/`
-beside the episode file (or in `out`); `eval.oracle_candidates` 0 is `plan.candidates`; with `eval.oracle_episodes` N the
-oracle controllers run only the first N episodes of each goal (`results.json` keeps the full
-list's digest, so the rows still pair, and its eval config names N).
+beside the episode file (or in `out`); `eval.oracle_candidates` 0 is `plan.candidates`; with
+`eval.oracle_episodes` N the oracle controllers run only the first N episodes of each goal
+(`results.json` keeps the full list's digest, so the rows still pair, and its eval config
+names N).
 """
 
 from __future__ import annotations

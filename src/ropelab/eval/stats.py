@@ -205,8 +205,8 @@ def _replicate_means(operands: Sequence[np.ndarray], strata: np.ndarray, cluster
     """Per operand, (B,) bootstrap replicates of its mean of per-seed means.
 
     One set of episode multiplicities (`_episode_counts`: start-state clusters) is drawn
-    first and applied to every operand (episodes are paired); then seeds are drawn for each operand independently (independent trainings),
-    or once for all when `paired_seeds`. Each operand's replicate is the mean over resampled
+    first and applied to every operand (episodes are paired); then seeds are drawn for each
+    operand independently (independent trainings), or once for all when `paired_seeds`. Each operand's replicate is the mean over resampled
     seeds of the mean over resampled episodes.
     """
     rng = np.random.default_rng(bootstrap_seed)
@@ -332,8 +332,8 @@ def nested_difference(a: ArrayLike, b: ArrayLike, *, paired_seeds: bool = False,
 
 def gap_closure(method: ArrayLike, noop: ArrayLike, oracle: ArrayLike,
                 oracle_mask: ArrayLike | None = None, *, strata: ArrayLike | None = None,
-                clusters: ArrayLike | None = None, rel_tol: float = GAP_REL_TOL, n_resamples: int = BOOTSTRAP_RESAMPLES,
-                bootstrap_seed: int = BOOTSTRAP_SEED) -> NestedSummary:
+                clusters: ArrayLike | None = None, rel_tol: float = GAP_REL_TOL,
+                n_resamples: int = BOOTSTRAP_RESAMPLES, bootstrap_seed: int = BOOTSTRAP_SEED) -> NestedSummary:
     """G = (noop - method) / (noop - oracle): the share of the noop-to-oracle gap closed.
 
     A ratio of means over the episodes (SoftGym's normalised performance), not a mean of

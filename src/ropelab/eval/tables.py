@@ -78,7 +78,7 @@ def markdown_table(rows: Mapping[str, Mapping[str, Summary | NestedSummary]],
         counts = ", ".join(f"{goal_label(g)} "
                            f"{first[g].n_episodes if nested else first[g].n}"
                            for g in goals if g in first)
-        interval = ("two-level bootstrap over training seeds and episodes, the mean of "
+        interval = ("two-level bootstrap over training seeds and start states, the mean of "
                     "per-seed means" if nested else "t")
         text += f"\nGeom error after the last action (lower is better), mean ± 95% CI " \
                 f"({interval}); episodes per goal: {counts}."

@@ -25,7 +25,8 @@ plan:
   actions: 20
 eval:
   episodes: 30
-  oracle_candidates: 20
+  oracle_candidates: 20 # oracle_cem / the cost ceilings keep K = 20; the rows of K = 100
+  oracle_match: true    # get G against an oracle of their own K ("oracle K=100")
   oracle_episodes: 15   # as quick: the oracle rows (oracle_cem too) on the first 15 per goal
 study:
   dr: false

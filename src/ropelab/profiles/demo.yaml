@@ -15,7 +15,8 @@ plan:
   actions: 20           # paper
 eval:
   episodes: 10          # per goal: 50 paired episodes per row
-  oracle_candidates: 20 # the oracle's K (it simulates every candidate)
+  oracle_candidates: 100 # the planners' K (the oracle-K rule, study.plan): 5x the drags of
+  oracle_episodes: 5    # K = 20 per episode, so on the first 5 per goal (5 start states)
 models:
   ours:                 # a change head beside ours (docs/training.md, "The change head"): it
     change_head: 512    # reads detached latents, so ours's encoder, dynamics and row are what

@@ -21,7 +21,7 @@ plan:
   actions: 20
 eval:
   episodes: 30          # per goal: 150 paired episodes per row and condition
-  oracle_candidates: 20
+  oracle_candidates: 100 # the planners' K (the oracle-K rule, study.plan)
   oracle_episodes: 15   # the oracle on the first 15 per goal (~2.6 s an episode on the bf16
                         # Xeon): G is normalised on those 75 episodes per condition
 study:

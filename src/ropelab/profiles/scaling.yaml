@@ -2,7 +2,7 @@
 # the visual forward model, without DR. Every size is the first N transitions of one 32k data
 # set (shards are seed-pure, so the sizes are nested) and trains for quick's 5 epochs: the same
 # gradient steps per transition, so a run's cost grows with its data. Evaluation: 20 paired
-# episodes per goal for every row, the oracle (K = 20) on the same episodes. Resumable; the
+# episodes per goal for every row, the oracle (K = 100) on the same episodes. Resumable; the
 # estimate `reproduce` logs at its start says how long the stages left take here.
 #   ropelab reproduce --profile scaling --out study-scaling
 # More seeds where there is time: --set study.seeds=[0,1,2]
@@ -18,7 +18,7 @@ plan:
   actions: 20
 eval:
   episodes: 20
-  oracle_candidates: 20
+  oracle_candidates: 100 # the planners' K (the oracle-K rule, study.plan)
 study:
   dr: false
   methods: ["ours", "cfm", "visual_forward"]

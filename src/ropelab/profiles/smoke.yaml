@@ -19,4 +19,4 @@ plan:
 eval:
   goals: ["90", "0", "random"]
   episodes: 1
-  oracle_candidates: 4
+  oracle_candidates: 8   # the planners' K (the oracle-K rule, study.plan)

@@ -16,7 +16,7 @@ from ropelab.config import load_config
 from ropelab.data.storage import MANIFEST
 from ropelab.report import sections
 from ropelab.report.html import markdown_to_html
-from ropelab.report.loaders import final_errors, load_rows
+from ropelab.report.loaders import episode_starts, final_errors, load_rows
 from ropelab.report.paper import TABLES, methods_in_paper
 from ropelab.report.scaling import scaling_section
 from ropelab.study.plan import StudyPlan
@@ -34,17 +34,20 @@ def table_section(study: Path, name: str, figures: Path, plan: StudyPlan,
     found = load_rows(study, spec.condition)
     kinds = {label: row.kind for label, row in found.items()}
     labels = sections.table_rows(kinds, list(spec.rows), methods_in_paper(),
-                                 list(plan.cfg.study.methods), spec.full)
+                                 list(plan.cfg.study.methods), spec.full,
+                                 list(plan.matched_oracles()))
     if not labels:
         return []
     rows = {label: found[label] for label in labels}
     goals, errors = final_errors(rows)
     columns = PAPER_GOALS + tuple(g for g in goals if g not in PAPER_GOALS)
-    t = sections.Table(study, spec, plan, rows, goals, errors, figures, name, columns)
+    t = sections.Table(study, spec, plan, rows, goals, errors, figures, name, columns,
+                       episode_starts(rows), final_errors(rows, "final_chamfer")[1])
     parts = sections.results_table(t) + sections.rows_section(t)
     if spec.full:
         parts += sections.seconds_section(t)
-    parts += sections.gap_section(t) + sections.differences_section(t)
+    parts += (sections.gap_section(t) + sections.absolute_section(t)
+              + sections.differences_section(t))
     if spec.full:
         parts += (sections.trace_section(t) + sections.axis_section(t)
                   + sections.diagnostics_section(t) + sections.figures_section(t, cfg))
@@ -89,7 +92,7 @@ def curves_section(study: Path, figures: Path) -> list[str]:
     return parts
 
 
-def header_section(cfg: dict) -> list[str]:
+def header_section(cfg: dict, oracle_candidates: int) -> list[str]:
     return ["# ropelab study report\n",
             "Final geom error (sum over the 25 links of the distance to the goal's links, the "
             "smaller of the two rope orderings; metres; lower is better) after "
@@ -100,7 +103,7 @@ def header_section(cfg: dict) -> list[str]:
             f"(seed {cfg['data']['seed']}), {cfg['train']['epochs']} epochs, batch "
             f"{cfg['train']['batch_size']}, K = {cfg['plan']['candidates']} candidates, "
             f"{cfg['eval']['episodes']} episodes per goal (seed {cfg['eval']['seed']}), oracle "
-            f"K = {cfg['eval']['oracle_candidates']}.\n"]
+            f"K = {oracle_candidates}.\n"]
 
 
 def write_report(study: Path) -> Path:
@@ -115,7 +118,7 @@ def write_report(study: Path) -> Path:
     figures.mkdir(exist_ok=True)
     cfg = yaml.safe_load((study / "config.yaml").read_text())
     plan = StudyPlan(load_config(study / "config.yaml"))
-    parts = header_section(cfg)
+    parts = header_section(cfg, plan.oracle_candidates)
     for name in TABLES:
         parts += table_section(study, name, figures, plan, cfg)
     parts += scaling_section(study, figures, plan)

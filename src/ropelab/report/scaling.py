@@ -10,7 +10,7 @@ import numpy as np
 
 from ropelab.eval import stats
 from ropelab.eval.tables import format_cell
-from ropelab.report.loaders import final_errors, load_rows, ran
+from ropelab.report.loaders import episode_starts, final_errors, load_rows, ran
 from ropelab.study.plan import StudyPlan, scaling_label
 from ropelab.utils.io import atomic_write
 
@@ -28,11 +28,18 @@ def scaling_section(study: Path, figures: Path, plan: StudyPlan) -> list[str]:
         grid = {k: found[label] for k, label in labels.items() if label in found}
         if not grid or "noop" not in found or "oracle" not in found:
             continue
-        goals, errors = final_errors({**{labels[k]: r for k, r in grid.items()},
-                                      "noop": found["noop"], "oracle": found["oracle"]})
-        done = {g: ran(errors["oracle"][g]) for g in goals}
-        g = {k: stats.by_goal(stats.gap_closure, errors[labels[k]], errors["noop"],
-                              errors["oracle"], done, goals=goals)[stats.POOLED] for k in grid}
+        oracles = {labels[k]: plan.gap_oracle(labels[k]) for k in grid}
+        grid = {k: r for k, r in grid.items() if oracles[labels[k]] in found}
+        rows = {**{labels[k]: r for k, r in grid.items()}, "noop": found["noop"],
+                **{o: found[o] for o in sorted(set(oracles.values())) if o in found}}
+        goals, errors = final_errors(rows)
+        starts = episode_starts(rows)
+        g = {}
+        for k in grid:
+            oracle = errors[oracles[labels[k]]]
+            g[k] = stats.by_goal(stats.gap_closure, errors[labels[k]], errors["noop"], oracle,
+                                 {goal: ran(oracle[goal]) for goal in goals}, goals=goals,
+                                 clusters=starts)[stats.POOLED]
         lines = ["| method | " + " | ".join(f"{n:,}" for n in sizes) + " |",
                  "|---|" + "---|" * len(sizes)]
         for m in methods:
@@ -46,9 +53,18 @@ def scaling_section(study: Path, figures: Path, plan: StudyPlan) -> list[str]:
                   "Each row trains on the first N transitions of the same data set, for the "
                   "same number of epochs (so the same gradient steps per transition), and is "
                   "evaluated on the same episodes; G pooled over goals, mean ± 95% two-level "
-                  "bootstrap interval over training seeds and episodes.\n",
+                  "bootstrap interval over training seeds and start states (all the "
+                  "episodes of one start together); G normalised on "
+                  f"{_counts(g)}.\n",
                   "\n".join(lines) + "\n", f"\n![scaling]({png.relative_to(study)})\n"]
     return parts
+
+
+def _counts(g: dict[tuple[str, int], Any]) -> str:
+    """"50 episodes from 10 start states" behind the table's G (the same for every cell that
+    shares the oracle's episodes)."""
+    pairs = sorted({(s.n_episodes, s.n_clusters) for s in g.values()})
+    return " or ".join(f"{e} episodes from {c} start states" for e, c in pairs) or "–"
 
 
 def scaling_figure(g: dict[tuple[str, int], Any], methods: list[str], sizes: list[int],

@@ -1,9 +1,15 @@
 """The sections of one table of the study report, each a function of a `Table`: the paper's
-layout beside the paper's numbers, the rows' settings, the gap closure, the paired
-differences, the planning trace, where the ropes point, the diagnostics and the figures."""
+layout beside the paper's numbers, the rows' settings, the gap closure beside the absolute
+measures (success rates, the chamfer distance), the paired differences, the planning trace,
+where the ropes point, the diagnostics and the figures.
+
+Every interval resamples start states as clusters (`Table.starts`: episode j of every goal
+shares a start, so the goals of one start are drawn together; docs/evaluation.md,
+"Intervals"), inside the training seeds."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -14,7 +20,8 @@ import numpy as np
 from ropelab.config.base import known_method_config, to_dict
 from ropelab.eval import stats
 from ropelab.eval.measures import QUANTITIES, Diagnostics
-from ropelab.eval.tables import goal_label, markdown_table, paired_table
+from ropelab.eval.shape import MM_PER_M, succeeded
+from ropelab.eval.tables import format_nested, goal_label, markdown_table, paired_table
 from ropelab.eval.trace import EARLY, trace_summary, trace_table
 from ropelab.plan.controllers import CONTROLLERS
 from ropelab.report.loaders import Errors, Evaluations, diagnostics_of, on_common, ran
@@ -27,13 +34,15 @@ PERMUTATIONS = 10_000  # permutation test of a Spearman ρ: p resolved to ~0.01 
 
 
 def table_rows(kinds: dict[str, str], paper_rows: list[str], in_paper: set[str],
-               study_methods: list[str], with_controllers: bool) -> list[str]:
+               study_methods: list[str], with_controllers: bool,
+               matched_oracles: Sequence[str] = ()) -> list[str]:
     """The rows of one table, from the evaluations a study holds (label -> results "kind").
 
     The table's paper rows that were run, in the paper's order (baselines first, ours last);
     then every method run that no paper table has, in the study's order, so that a new
     method shows up in every table (beside "—" for the paper's number); then, in Tables 1-2,
-    the reference controllers in the registry's order.
+    the reference controllers in the registry's order, and the oracles matched to some rows'
+    K (study.plan, the oracle-K rule).
     """
     methods = [label for label, kind in kinds.items() if kind == "model"]
     order = {m: i for i, m in enumerate(study_methods)}
@@ -42,6 +51,7 @@ def table_rows(kinds: dict[str, str], paper_rows: list[str], in_paper: set[str],
     rows = [m for m in paper_rows if m in methods] + new
     if with_controllers:
         rows += [c for c in CONTROLLERS.names() if kinds.get(c) == "controller"]
+        rows += [c for c in matched_oracles if kinds.get(c) == "controller"]
     return rows
 
 
@@ -58,6 +68,8 @@ class Table:
     figures: Path
     name: str = ""
     columns: tuple[str, ...] = field(default=PAPER_GOALS)
+    starts: dict[str, np.ndarray] = field(default_factory=dict)  # goal -> start per episode
+    chamfers: Errors = field(default_factory=dict)  # label -> goal -> final chamfer (m)
 
     @property
     def labels(self) -> list[str]:
@@ -72,15 +84,46 @@ class Table:
         """label -> overrides of the study's variants (not the scaling rows)."""
         return self.plan.variant_overrides()
 
+    def is_reference(self, label: str) -> bool:
+        """An end of G: a controller the registry marks `reference` (noop, the oracle), or
+        an oracle matched to some rows' K (study.plan, the oracle-K rule)."""
+        return ((label in CONTROLLERS and CONTROLLERS.get(label).meta.get("reference", False))
+                or label in self.plan.matched_oracles())
+
+    @property
+    def gap_rows(self) -> list[str]:
+        """The rows G is reported for: the methods and every controller that is no end of G."""
+        return self.methods + [c for c in self.labels
+                               if self.rows[c].kind == "controller" and not self.is_reference(c)]
+
     @cached_property
     def gaps(self) -> dict[str, dict[str, stats.NestedSummary]] | None:
-        """label -> goal -> gap closure G, where noop and the oracle ran."""
+        """label -> goal -> gap closure G, where noop and the row's oracle ran (the reference
+        oracle, or the one matched to the row's K: `StudyPlan.gap_oracle`)."""
         if "noop" not in self.errors or "oracle" not in self.errors:
             return None
-        done = {g: ran(self.errors["oracle"][g]) for g in self.goals}
-        return {label: stats.by_goal(stats.gap_closure, self.errors[label], self.errors["noop"],
-                                     self.errors["oracle"], done, goals=self.goals)
-                for label in self.methods + [c for c in self.labels if c == "random"]}
+        out = {}
+        for label in self.gap_rows:
+            oracle = self.plan.gap_oracle(label)
+            if oracle not in self.errors:  # its matched oracle has not run: no G yet
+                continue
+            done = {g: ran(self.errors[oracle][g]) for g in self.goals}
+            out[label] = stats.by_goal(stats.gap_closure, self.errors[label],
+                                       self.errors["noop"], self.errors[oracle], done,
+                                       goals=self.goals, clusters=self.starts)
+        return out
+
+    def pooled(self, values: dict[str, np.ndarray], errors: dict[str, np.ndarray]
+               ) -> stats.NestedSummary | None:
+        """The mean of per-episode `values` (goal -> [seed, ]episode) over every goal's
+        episodes the row ran (where `errors` is finite), with the clustered interval."""
+        keep = {g: ran(errors[g]) for g in self.goals}
+        if not any(k.any() for k in keep.values()):
+            return None
+        goals = [g for g in self.goals if keep[g].any()]
+        return stats.by_goal(stats.nested_summary, {g: values[g][..., keep[g]] for g in goals},
+                             goals=goals,
+                             clusters={g: self.starts[g][keep[g]] for g in goals})[stats.POOLED]
 
     @cached_property
     def diagnostics(self) -> dict[str, list[Diagnostics | None]]:
@@ -93,8 +136,9 @@ def results_table(t: Table) -> list[str]:
     """The paper's layout: final error per goal, the paper's value in parentheses."""
     paper = t.spec.numbers()
     paper = {m: paper.get(m, {}) for m in t.methods}  # a method the paper lacks: "—"
-    summaries = {label: {g: stats.nested_summary(e[..., ran(e)]) for g, e in per_goal.items()
-                         if ran(e).any()} for label, per_goal in t.errors.items()}
+    summaries = {label: {g: stats.nested_summary(e[..., ran(e)], clusters=t.starts[g][ran(e)])
+                         for g, e in per_goal.items() if ran(e).any()}
+                 for label, per_goal in t.errors.items()}
     return [f"## {t.spec.title}\n", markdown_table(summaries, paper=paper, goals=t.columns)]
 
 
@@ -145,26 +189,90 @@ def seconds_section(t: Table) -> list[str]:
             + ", ".join(f"`{label}` {s:.2f}" for label, s in seconds.items()) + ".\n"]
 
 
+def gap_label(t: Table, label: str) -> str:
+    """A G row's label, naming its oracle where it is not the reference one."""
+    oracle = t.plan.gap_oracle(label)
+    return label if oracle == "oracle" else f"{label} (vs {oracle})"
+
+
+def counts_line(summaries: dict[str, stats.NestedSummary], keys: list[str]) -> str:
+    """"90° 10 from 10 starts, …, all 50 from 10 starts": episodes and distinct start states
+    behind each entry."""
+    return ", ".join(f"{goal_label(k)} {summaries[k].n_episodes} from "
+                     f"{summaries[k].n_clusters} start{'s' if summaries[k].n_clusters != 1 else ''}"
+                     for k in keys if k in summaries)
+
+
 def gap_section(t: Table) -> list[str]:
     """Gap closure G per goal and pooled, normalised by the oracle on the same episodes."""
-    if t.gaps is None:
+    if not t.gaps:
         return []
-    n = ", ".join(f"{goal_label(g)} {int(ran(t.errors['oracle'][g]).sum())}" for g in t.goals)
+    first = next(iter(t.gaps.values()))
+    matched = [label for label in t.gaps if t.plan.gap_oracle(label) != "oracle"]
+    note = (" Rows marked *vs oracle K=N* plan with more candidates than the reference "
+            "oracle's K = " f"{t.plan.oracle_candidates}" " and are normalised by an oracle "
+            "that searches their own K instead (`eval.oracle_match`), the others by `oracle`."
+            if matched else "")
     return ["\nGap closure G = (noop − row) / (noop − oracle): the share of the gap "
             "between doing nothing and the greedy one-step oracle that the row closes "
             "(1 = as good as the oracle, 0 = no better than noop, < 0 worse), a ratio of "
             "mean errors per goal and over all episodes pooled (*all*), mean ± 95% "
-            "two-level bootstrap interval; **bold**: the interval excludes 0. "
+            "two-level bootstrap interval (training seeds, then start states with all the "
+            "episodes that share one); **bold**: the interval excludes 0. "
             "Normalised by the oracle on the same episodes, numerator and denominator "
-            f"alike ({n}).\n",
-            paired_table(t.gaps, goals=t.columns + (stats.POOLED,), header="G")]
+            f"alike (episodes and distinct start states: "
+            f"{counts_line(first, list(t.goals) + [stats.POOLED])}).{note}\n",
+            paired_table({gap_label(t, label): g for label, g in t.gaps.items()},
+                         goals=t.columns + (stats.POOLED,), header="G")]
+
+
+def _percent(s: stats.NestedSummary | None) -> str:
+    return "–" if s is None else format_nested(s, 0) + " %"
+
+
+def absolute_section(t: Table) -> list[str]:
+    """G pooled beside the absolute measures: success rates at the two thresholds and the
+    order-free chamfer distance, with the episodes and start states behind them."""
+    if not t.gaps:
+        return []
+    thresholds = t.plan.cfg.eval.success_thresholds_mm()
+    n_links = int(t.rows[t.labels[0]].results[0]["config"]["sim"]["n_links"])
+    head = ["G (all)", *[f"success < {x:g} mm" for x in thresholds], "chamfer (mm)",
+            "episodes (starts)"]
+    lines = ["| row | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
+    for label in t.labels:
+        errors = t.errors[label]
+        rates = [t.pooled({g: succeeded(e, n_links, x) * 100 for g, e in errors.items()},
+                          errors) for x in thresholds]
+        chamfer = t.chamfers.get(label, {})
+        done = {g: chamfer[g][..., ran(errors[g])] for g in chamfer}
+        complete = bool(chamfer) and all(np.isfinite(v).all() for v in done.values())
+        mm = t.pooled({g: c * MM_PER_M for g, c in chamfer.items()}, errors) \
+            if complete else None
+        gap = t.gaps.get(label)
+        g_cell = ("reference" if t.is_reference(label) else "–") if gap is None else \
+            format_nested(gap[stats.POOLED])
+        n = rates[0]
+        lines.append(f"| {gap_label(t, label) if gap else label} | {g_cell} | "
+                     + " | ".join(_percent(r) for r in rates)
+                     + f" | {'–' if mm is None else format_nested(mm, 1)} | "
+                     + (f"{n.n_episodes} ({n.n_clusters})" if n else "–") + " |")
+    return [f"\nG beside absolute measures, pooled over the goals, each row on the episodes it "
+            f"ran: the share of episodes whose final geom error per link is below "
+            f"{' and '.join(f'{x:g} mm' for x in thresholds)} (`eval.success_strict_mm`, "
+            "`eval.success_loose_mm`; docs/evaluation.md, \"Success rates\"), and the "
+            "symmetric chamfer distance between the final and the goal links (mean distance "
+            "to the nearest link of the other rope; blind to link order), mean ± 95% "
+            "interval resampling training seeds and start states; the last column: episodes "
+            "and distinct start states behind the success rates.\n", "\n".join(lines) + "\n"]
 
 
 def difference_pairs(t: Table) -> list[tuple[str, str]]:
     """(row, reference): each method against noop and the oracle, ours against cfm, each
     variant against its own method, and each row against its latent oracle."""
     errors = t.errors
-    pairs = [(m, ref) for ref in ("noop", "oracle") if ref in errors for m in t.methods]
+    refs = [c for c in CONTROLLERS.names() if c in errors and t.is_reference(c)]
+    pairs = [(m, ref) for ref in refs for m in t.methods]
     if "ours" in errors and "cfm" in errors:
         pairs.append(("ours", "cfm"))
     pairs += [(label, base) for label, overrides in t.variants.items() if label in errors
@@ -178,15 +286,17 @@ def difference_pairs(t: Table) -> list[tuple[str, str]]:
 
 def differences_section(t: Table) -> list[str]:
     """Paired differences of the final error on the same episodes."""
-    diffs = {f"{a} − {b}": stats.by_goal(stats.nested_difference,
-                                         *on_common(t.errors[a], t.errors[b]), goals=t.goals)
-             for a, b in difference_pairs(t)}
+    diffs = {}
+    for a, b in difference_pairs(t):
+        ea, eb, starts = on_common(t.errors[a], t.errors[b], t.starts)
+        diffs[f"{a} − {b}"] = stats.by_goal(stats.nested_difference, ea, eb, goals=t.goals,
+                                            clusters=starts)
     if not diffs:
         return []
     return ["\nPaired differences of the final geom error on the same episodes (row "
             "minus reference; negative = the row ends closer to the goal), mean ± 95% "
             "two-level bootstrap interval (training seeds of each method drawn "
-            "independently, episodes drawn once for both: docs/evaluation.md); "
+            "independently, start states drawn once for both: docs/evaluation.md); "
             "**bold**: the interval excludes 0; *all*: every episode of every goal "
             "pooled."
             + (" `− noop`: does the model beat doing nothing? `− oracle`: how far is it "
@@ -233,7 +343,7 @@ def axis_section(t: Table) -> list[str]:
     if not straight_goal_angles(t.goals):
         return []
     shown = {label: t.rows[label]
-             for label in t.methods + [c for c in t.labels if c in ("noop", "oracle")]}
+             for label in t.methods + [c for c in t.labels if t.is_reference(c)]}
     return ["\nWhere the final ropes point, per named goal: the mean angle of the rope's "
             "principal axis (0° = the world x axis, as the goals), its consistency R "
             "(1 = every episode the same way, 0 = none) and the median elongation (×: "
