@@ -118,7 +118,7 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     md = (seeded_study / "report.md").read_text()
     # the smoke profile shortens every method's sequence_length: the row says so
     assert "`cfm`: 2 training seeds (0, 1); settings: sequence_length=3" in md
-    assert "two-level bootstrap over training seeds and episodes" in md
+    assert "two-level bootstrap over training seeds and start states" in md
     assert "Per-seed means of the final error over the episodes each row ran (m): `cfm` " in md
     assert "| cfm latent_oracle | " in md and "`cfm latent_oracle` " in md
     assert "Gap closure G = (noop − row) / (noop − oracle)" in md
@@ -126,7 +126,11 @@ def test_seeded_report_has_nested_intervals_and_gap_closure(seeded_study):
     assert "| cfm − oracle |" in md
     # the oracle ran the first episode of each goal: G and "− oracle" use those, the rest all
     assert "`oracle`: the first 1 episodes of each goal (`eval.oracle_episodes`)" in md
-    assert "numerator and denominator alike (90° 1, random 1)" in md
+    assert ("numerator and denominator alike (episodes and distinct start states: 90° 1 from "
+            "1 start, random 1 from 1 start, all 2 from 1 start)") in md
+    # G beside the absolute measures; the references get none of their own
+    assert "| row | G (all) | success < 10 mm | success < 40 mm | chamfer (mm) | " in md
+    assert "| noop | reference | " in md and "| oracle | reference | " in md
     assert "episodes per goal: 90° 2, random 2" in md
     assert "Seconds per 2-action episode" in md and "`cfm cem h2` 0." in md
     assert "Where the final ropes point" in md and "| row | 90° goal |" in md

@@ -162,7 +162,8 @@ def settings_line(label: str, row: Evaluations, variants: dict[str, tuple[str, .
 def rows_section(t: Table) -> list[str]:
     """Each row's seeds and settings, the oracles' episode subsets, and the seed spread."""
     subsets = [f"`{c}`: the first {n} episodes of each goal (`eval.oracle_episodes`)"
-               for c in t.labels if c in CONTROLLERS and CONTROLLERS.get(c).meta.get("oracle")
+               for c in t.labels if (c in t.plan.matched_oracles() or (
+                   c in CONTROLLERS and CONTROLLERS.get(c).meta.get("oracle")))
                and (n := t.rows[c].results[0]["config"]["eval"].get("oracle_episodes", 0))]
     parts = ["Rows: " + "; ".join([settings_line(m, t.rows[m], t.variants) for m in t.methods]
                                   + subsets) + ".\n"]
@@ -433,7 +434,7 @@ def diagnostics_section(t: Table) -> list[str]:
     if not table:
         return []
     parts = [DIAGNOSTICS_TEXT, table]
-    pooled = {m: t.gaps[m][stats.POOLED].seed_means for m in t.methods} if t.gaps else {}
+    pooled = {m: g[stats.POOLED].seed_means for m in t.methods if (g := (t.gaps or {}).get(m))}
     across = diagnostics_vs_planning({m: t.rows[m] for m in t.methods}, t.diagnostics, pooled,
                                      t.variants)
     if across:
