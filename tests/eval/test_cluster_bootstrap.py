@@ -45,16 +45,24 @@ def test_a_start_per_episode_is_the_flat_bootstrap():
     rng = np.random.default_rng(1)
     values = {g: rng.normal(2.0, 0.5, 10) for g in GOALS}
     flat = by_goal(nested_summary, values, n_resamples=RESAMPLES)
-    ordered = {g: np.arange(10) + 10 * i for i, g in enumerate(GOALS)}
-    same = by_goal(nested_summary, values, clusters=ordered, n_resamples=RESAMPLES)
-    for key in flat:  # singleton clusters in episode order: the same draws, bit for bit
+    labels = {g: rng.permutation(1000)[:10] + 1000 * i for i, g in enumerate(GOALS)}
+    same = by_goal(nested_summary, values, clusters=labels, n_resamples=RESAMPLES)
+    for key in flat:  # a start per episode, whatever its labels: the same draws, bit for bit
         assert (same[key].low, same[key].high) == pytest.approx(
             (flat[key].low, flat[key].high), abs=EXACT)
-    shuffled = {g: rng.permutation(1000)[:10] + 1000 * i for i, g in enumerate(GOALS)}
-    other = by_goal(nested_summary, values, clusters=shuffled, n_resamples=RESAMPLES)
-    for key in flat:  # other draws of the same scheme: equal up to Monte Carlo error
-        assert other[key].half_width == pytest.approx(flat[key].half_width, rel=MC_REL)
-        assert other[key].n_clusters == flat[key].n_clusters
+        assert same[key].n_clusters == flat[key].n_clusters
+    # the same episodes listed in another order meet other draws of the same scheme: equal
+    # to the flat interval up to Monte Carlo error
+    order = {g: rng.permutation(10) for g in GOALS}
+    other = by_goal(nested_summary, {g: values[g][order[g]] for g in GOALS},
+                    clusters={g: labels[g][order[g]] for g in GOALS}, n_resamples=RESAMPLES)
+    for key in flat:
+        assert other[key].mean == pytest.approx(flat[key].mean, abs=EXACT)
+        # the full width: two endpoints' errors average, where the longer side is the max
+        # of two noisy sides
+        width, flat_width = other[key].high - other[key].low, flat[key].high - flat[key].low
+        assert width == pytest.approx(flat_width, rel=MC_REL)
+        assert abs(other[key].low - flat[key].low) > EXACT  # the draws did differ
 
 
 def test_gap_closure_and_differences_draw_the_same_starts_for_every_operand():

@@ -162,14 +162,19 @@ def _draw_counts(rng: np.random.Generator, n: int, n_resamples: int) -> np.ndarr
 
 
 def _clusters(clusters: ArrayLike | None, n_episodes: int) -> np.ndarray:
-    """(E,) int cluster index per episode: every episode its own without labels."""
+    """(E,) int cluster index per episode, numbered in order of first appearance (so a start
+    per episode is 0, 1, 2, ... whatever its labels: the flat draw); without labels every
+    episode is its own."""
     if clusters is None:
         return np.arange(n_episodes)
     c = np.asarray(clusters)
     if c.shape != (n_episodes,):
         raise ValueError(f"clusters: expected one label per episode ({n_episodes}), got shape "
                          f"{c.shape}")
-    return np.unique(c, return_inverse=True)[1].ravel()
+    _, first, inverse = np.unique(c, return_index=True, return_inverse=True)
+    rank = np.empty(first.size, dtype=int)
+    rank[np.argsort(first, kind="stable")] = np.arange(first.size)
+    return rank[inverse.ravel()]
 
 
 def _episode_counts(rng: np.random.Generator, strata: np.ndarray, clusters: np.ndarray,
@@ -181,8 +186,8 @@ def _episode_counts(rng: np.random.Generator, strata: np.ndarray, clusters: np.n
     count); a cluster that spans strata (a start state shared by the goals) makes the clusters
     be drawn over all strata at once, which keeps each stratum's count when every cluster holds
     the same number of episodes of each stratum (the design: episode j of every goal shares a
-    start). Singleton clusters in episode order make this the flat draw within strata, draw
-    for draw.
+    start). Singleton clusters make this the flat draw within strata, draw for draw (clusters
+    are numbered in order of first appearance, `_clusters`).
     """
     counts = np.zeros((n_resamples, strata.size))
     spans = any(np.unique(strata[clusters == c]).size > 1 for c in np.unique(clusters))
