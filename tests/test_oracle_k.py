@@ -97,3 +97,7 @@ def test_a_matched_row_is_normalised_by_its_own_oracle_and_says_so():
     text = "".join(sections.gap_section(t) + sections.absolute_section(t))
     assert "ours wide (vs oracle K=12)" in text and "eval.oracle_match" in text
     assert "all 6 from 6 starts" in text
+    # "− oracle" against the oracle that normalises the row's G
+    pairs = sections.difference_pairs(t)
+    assert ("ours wide", "oracle K=12") in pairs and ("ours", "oracle K=8") in pairs
+    assert ("ours", "noop") in pairs and not any(ref == "oracle" for _, ref in pairs)

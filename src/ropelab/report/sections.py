@@ -273,7 +273,10 @@ def difference_pairs(t: Table) -> list[tuple[str, str]]:
     variant against its own method, and each row against its latent oracle."""
     errors = t.errors
     refs = [c for c in CONTROLLERS.names() if c in errors and t.is_reference(c)]
-    pairs = [(m, ref) for ref in refs for m in t.methods]
+    # against the oracle: the one that normalises the row's G (its own K when matched)
+    pairs = [(m, t.plan.gap_oracle(m) if CONTROLLERS.get(ref).meta.get("oracle") else ref)
+             for ref in refs for m in t.methods]
+    pairs = [(m, ref) for m, ref in pairs if ref in errors]
     if "ours" in errors and "cfm" in errors:
         pairs.append(("ours", "cfm"))
     pairs += [(label, base) for label, overrides in t.variants.items() if label in errors
