@@ -21,7 +21,8 @@ plan:
   actions: 20
 eval:
   episodes: 30          # per goal: 150 paired episodes per row and condition
-  oracle_candidates: 100 # the planners' K (the oracle-K rule, study.plan)
+  oracle_candidates: 20 # as beyond, whose oracle_cem shares this K; the rows of K = 100
+  oracle_match: true    # get G against an oracle of their own K ("oracle K=100")
   oracle_episodes: 15   # the oracle on the first 15 per goal (~2.6 s an episode on the bf16
                         # Xeon): G is normalised on those 75 episodes per condition
 study:
