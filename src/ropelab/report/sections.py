@@ -10,14 +10,14 @@ shares a start, so the goals of one start are drawn together; docs/evaluation.md
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, is_dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ropelab.config.base import known_method_config, to_dict
+from ropelab.config.base import known_method_config, parse_method_config, to_dict
 from ropelab.eval import stats
 from ropelab.eval.measures import QUANTITIES, Diagnostics
 from ropelab.eval.shape import MM_PER_M, succeeded
@@ -151,8 +151,12 @@ def settings_line(label: str, row: Evaluations, variants: dict[str, tuple[str, .
     config, method = row.results[0].get("method_config"), row.results[0].get("method")
     defaults = known_method_config(method) if config and method else None
     if defaults is not None:  # a plugin's defaults would need its code: results.json has all
-        defaults = to_dict(defaults)
-        changed = [f"{k}={v}" for k, v in config.items() if k in defaults and defaults[k] != v]
+        # as the fields that key a run (MethodConfig.key_fields), so that settings respelled
+        # since (the contrastive model's parts) list as they did
+        base = defaults.key_fields()
+        view = parse_method_config({**config, "method": method}).key_fields()
+        changed = [f"{k}={to_dict(v) if is_dataclass(v) else v}" for k, v in view.items()
+                   if k not in base or base[k] != v]
         text += "; settings: " + (", ".join(changed) if changed else "the method's defaults")
     if label in variants:
         text += f"; variant: {', '.join(variants[label])}"
