@@ -48,7 +48,7 @@ class ContrastiveConfig(MethodConfig):
     dynamics: str = "reparam_w_tanh"  # linear | mlp | reparam_w_tanh (CFM's best for rope)
     hidden: int = 64  # hidden width of MLP dynamics
     latent_norm: str = "layer"  # layer | batch | none (paper/CFM): normalise the encoder output
-    # (measured: makes the contrastive start robust; docs/training.md)
+    # (it makes the contrastive start robust: docs/training.md, "The contrastive start")
     negatives: str = "current"  # InfoNCE negatives: current (CFM) or next encodings of others
     encode_once: bool = False  # encode each distinct frame once (reads sequence batches)
     sequence_length: int = 10  # window length T that encode_once reads

@@ -122,9 +122,9 @@ class ContrastiveModel(WorldModel):
         entries (squared norm z_dim), and InfoNCE with squared-L2 scores never sees the norm of
         a prediction (-|p - z|^2 = 2 p.z - |p|^2 - z_dim: |p|^2 is the same for every
         candidate z of a row, so the softmax drops it). Predictions therefore leave that
-        sphere (measured on quick runs: |p|^2 = 16.7 +- 1.3 for ours); the same LayerNorm puts
-        them back. Measured, this does not help the planner (docs/results.md, "Why the learned
-        planners stall"). For latent_norm none or batch there is no such set: identity."""
+        sphere; the same LayerNorm puts them back. It does not help the planner (the evidence:
+        docs/results.md, "The prediction leaves the latent set; putting it back does not
+        help"). For latent_norm none or batch there is no such set: identity."""
         if self.cfg.latent_norm != "layer":
             return latent
         return self.latent_norm(latent.float())

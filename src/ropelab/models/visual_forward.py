@@ -67,8 +67,8 @@ class VisualForward(WorldModel):
 
     def predict_shared(self, latent: Tensor, action: Tensor) -> Tensor:
         # The U-Net's encoder and its first up-convolution do not see the action: run them on
-        # the one image and let the action gains broadcast it to K rows (~2.5x fewer FLOPs at
-        # K = 100; bench/bench_plan.py measures the planning step).
+        # the one image and let the action gains broadcast it to K rows (fewer FLOPs per step;
+        # bench/bench_plan.py times the planning step).
         return self.net(latent, action)
 
     def distance(self, latent: Tensor, goal: Tensor) -> Tensor:

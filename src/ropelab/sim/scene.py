@@ -9,7 +9,8 @@ the link's y and z axes: bending in and out of the table plane) at the shared en
 Rendering speed (collection renders every frame it stores): shadows, reflections and the skybox
 are switched off per scene in `render.py`; here the model asks for no multisampling
 (`offsamples=0`) and coarse meshes for capsules and the plane (`numslices`/`numstacks`), which
-make a 64x64 render ~50x faster with an image that looks the same at that size.
+make a 64x64 render much faster with an image that looks the same at that size
+(docs/benchmarks.md, "Figures behind code comments").
 """
 
 from __future__ import annotations

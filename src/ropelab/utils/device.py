@@ -38,7 +38,7 @@ def cpu_model() -> str:
 
 
 # /proc/cpuinfo flag -> name, for the features a timing depends on: bf16 autocast is fast only
-# with AVX512-bf16 or AMX-bf16 (emulated without them: 0.75x fp32, docs/benchmarks.md)
+# with AVX512-bf16 or AMX-bf16 (emulated without them, slower than fp32: docs/benchmarks.md)
 CPU_FEATURES = {"amx_bf16": "AMX-bf16", "avx512_bf16": "AVX512-bf16", "avx512f": "AVX-512",
                 "avx2": "AVX2"}
 

@@ -3,15 +3,14 @@ makes, φ(o_{t+1}) - φ(o_t), over the change's own mean square (1 = no better t
 no change), averaged over what predicts it: the change head's output (`head` > 0, an MLP on
 (z_t, a_t)), and with the metric term's descriptor head h both the prediction's
 h(f(z_t, a)) - h(z_t) and the encoded next frame's h(z_{t+1}) - h(z_t). The metric term fits
-whole descriptors, whose spread across the data dwarfs what one drag changes; measured on a
-quick run, its predicted changes were 2.6 times further from the true ones than no change at
-all. Through h and the 8-number f(z, a) the change stayed hard to learn (anchored rank ρ 0.72
-whatever the width or the dynamics); the change head reads (z_t, a) directly.
+whole descriptors, whose spread across the data dwarfs what one drag changes, so it predicts
+changes poorly; through h and the 8-number f(z, a) the change stayed hard to learn, so the change
+head reads (z_t, a) directly.
 
 The latents are detached: the term trains the heads and the forward model, not the encoder.
-From scratch its gradient into the encoder kept InfoNCE from starting (test accuracy 0.01
-after an epoch, against 0.41); fine-tuning a quick run with the encoder frozen ranked the
-drags as well as with it trained (ρ 0.745 against 0.748). docs/training.md, "The change head".
+From scratch its gradient into the encoder kept InfoNCE from starting, and with the encoder
+frozen the head ranks drags as well as with it trained. The evidence: docs/training.md, "The
+change head".
 """
 
 from __future__ import annotations
