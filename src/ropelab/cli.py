@@ -247,6 +247,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
                    dest="overrides", help="override a profile field, e.g. --set "
                    "study.methods=[ours,my_plugin_method]")
+    p.add_argument("--confirm", action="store_true",
+                   help="then rerun study.confirm_rows (all when empty; noop and oracle always) "
+                   "with the same trained runs on the confirmation draw: one start per episode "
+                   "from the data set's confirm split (data.confirm_trajectories), eval seed "
+                   "study.confirm_seed, into results/CONDITION-confirm/")
     _sim_mismatch_flag(p)
 
     p = sub.add_parser("report", help="regenerate tables and figures from saved results",
@@ -330,7 +335,8 @@ def _reproduce(args: argparse.Namespace) -> None:
     from ropelab import stages
 
     print(stages.run_reproduce(args.profile, args.out, overrides=args.overrides,
-                               allow_sim_mismatch=args.allow_sim_mismatch))
+                               allow_sim_mismatch=args.allow_sim_mismatch,
+                               confirm=args.confirm))
 
 
 def _report(args: argparse.Namespace) -> None:

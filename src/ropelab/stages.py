@@ -121,14 +121,14 @@ def run_plan(cfg: Config, run: Path, goal: str, start: str, out: Path,
 
 
 def run_reproduce(profile: str, out: Path, overrides: list[str] | None = None,
-                  allow_sim_mismatch: bool = False) -> Path:
-    """Run or resume the whole study of `profile` in `out`, then its report; returns
-    report.md."""
+                  allow_sim_mismatch: bool = False, confirm: bool = False) -> Path:
+    """Run or resume the whole study of `profile` in `out` (with `confirm`, then its
+    confirmation draw on the same runs), then its report; returns report.md."""
     from ropelab.report import write_report
     from ropelab.study import run_study
 
     return write_report(run_study(profile, Path(out), overrides,
-                                  allow_sim_mismatch=allow_sim_mismatch))
+                                  allow_sim_mismatch=allow_sim_mismatch, confirm=confirm))
 
 
 def run_report(study: Path) -> Path:

@@ -95,6 +95,10 @@ class DataConfig:
     planner: str = key_neutral("")  # run directory whose planner drives them; "" = random data
     planner_trajectories: int = key_neutral(0)  # N: the last N train trajectories, whole shards
     planner_epsilon: float = key_neutral(0.2)  # share of random drags in planner-driven ones
+    # Held-out splits beyond `test` (data/splits.py), each from a seed stream of its own, so the
+    # train and test bytes are those of a collection without them
+    val_trajectories: int = key_neutral(0)  # validation split: checkpoint choice, screens; 0 = test
+    confirm_trajectories: int = key_neutral(0)  # starts of the confirmation draw, one per episode
 
 
 DEFAULT_METHOD = "ours"  # the paper's method
@@ -194,6 +198,12 @@ class StudyConfig:
     # next frames scored by the row's own distance: the ceiling of its cost), as the row
     # "LABEL latent_oracle", on the oracle's episodes with the oracle's K
     latent_oracle: bool = key_neutral(False)
+    # The confirmation draw (`ropelab reproduce --confirm`; docs/evaluation.md, "Selection and
+    # confirmation"): these rows and controllers (() = all; noop and oracle always, for G) run
+    # again, with the same trained runs, on episodes of eval seed `confirm_seed` whose starts
+    # are the data set's confirm split, one start per episode
+    confirm_rows: tuple[str, ...] = key_neutral(())
+    confirm_seed: int = key_neutral(1)  # eval.seed of the confirmation draw (selection: eval.seed)
 
     def method_seeds(self, method: str) -> tuple[int, ...]:
         """The training seeds `method` runs with in the study."""

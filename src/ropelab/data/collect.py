@@ -49,6 +49,7 @@ import numpy as np
 
 from ropelab.config import Config, DataConfig, RandomizationConfig, SimConfig, from_dict
 from ropelab.data import storage
+from ropelab.data.splits import CONFIRM, SPLIT_STREAMS, VAL
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json
 from ropelab.utils.seeding import child_seed, make_rng
@@ -108,10 +109,18 @@ def n_test_trajectories(data: DataConfig) -> int:
     return data.test_trajectories or max(1, round(0.1 * data.trajectories))
 
 
+def split_sizes(data: DataConfig) -> list[tuple[str, int]]:
+    """(split, trajectories) of every split `data` collects, in stream order: train and test
+    always, val and confirm where their counts are set (data/splits.py)."""
+    extra = [(VAL, data.val_trajectories), (CONFIRM, data.confirm_trajectories)]
+    return [("train", data.trajectories), ("test", n_test_trajectories(data)),
+            *[(split, n) for split, n in extra if n > 0]]
+
+
 def plan_shards(data: DataConfig) -> list[tuple[str, int, int]]:
     """(split, shard index, trajectories) of every shard, train first."""
     plan = []
-    for split, n in (("train", data.trajectories), ("test", n_test_trajectories(data))):
+    for split, n in split_sizes(data):
         k = data.shard_trajectories
         plan += [(split, i, min(k, n - i * k)) for i in range(math.ceil(n / k))]
     return plan
@@ -119,7 +128,7 @@ def plan_shards(data: DataConfig) -> list[tuple[str, int, int]]:
 
 def shard_seed(seed: int, split: str, index: int) -> int:
     """The seed that alone decides shard `index` of `split`."""
-    return child_seed(seed, storage.SPLITS.index(split), index)
+    return child_seed(seed, SPLIT_STREAMS[split], index)
 
 
 def make_world(sim: SimConfig, randomization: RandomizationConfig | None):
@@ -314,7 +323,8 @@ def _validate(cfg: Config) -> None:
     for name in ("trajectories", "length", "shard_trajectories"):
         if getattr(data, name) <= 0:
             raise UserError(f"data.{name} must be positive, got {getattr(data, name)}")
-    for name in ("test_trajectories", "workers", "planner_trajectories"):
+    for name in ("test_trajectories", "val_trajectories", "confirm_trajectories", "workers",
+                 "planner_trajectories"):
         if getattr(data, name) < 0:
             raise UserError(f"data.{name} must be >= 0, got {getattr(data, name)}")
     if data.branches < 1:
@@ -356,14 +366,16 @@ def _new_manifest(cfg_dict: dict[str, Any], plan: list[tuple[str, int, int]]) ->
     data, sim = cfg_dict["data"], cfg_dict["sim"]
     b = storage.branch_count(data) - 1
     counts, splits = {}, {}
-    for split in storage.SPLITS:
+    names = list(dict.fromkeys(t[0] for t in plan))  # train, test, then val / confirm if set
+    for split in names:
         n = sum(t[2] for t in plan if t[0] == split)
         counts[split] = {"trajectories": n, "transitions": n * data["length"]}
         if b:
             counts[split]["branch_transitions"] = n * data["length"] * b
         splits[split] = {"planned_shards": sum(t[0] == split for t in plan), "shards": []}
+    streams = ", ".join(f"{name} {SPLIT_STREAMS[name]}" for name in names)
     seeds = {"base": data["seed"], "rule": "shard i of split s: child_seed(base, s, i) "
-             "(train 0, test 1); trajectory j: child_seed(shard seed, j)"}
+             f"({streams}); trajectory j: child_seed(shard seed, j)"}
     if b:
         seeds["branches"] = f"make_rng(trajectory seed, {BRANCH_STREAM})"
     if "planner" in cfg_dict:
@@ -423,10 +435,10 @@ def _prepare(cfg_dict: dict[str, Any], out: Path, resume: bool, plan: list
         manifest, done = _new_manifest(cfg_dict, plan), {}
     try:
         out.mkdir(parents=True, exist_ok=True)
-        for split in storage.SPLITS:
+        for split in manifest["splits"]:
             (out / split).mkdir(exist_ok=True)
             storage.remove_temp_shards(out / split)
-        for split in storage.SPLITS:
+        for split in manifest["splits"]:
             manifest["splits"][split]["shards"] = sorted(
                 [e for (s, _), e in done.items() if s == split], key=lambda e: e["index"])
             for stale in (out / split).glob("shard_*"):
@@ -469,8 +481,10 @@ def collect(cfg: Config, out: Path, resume: bool = False, policy: PolicySpec | N
     todo_trans = sum(t[2] for t in todo) * data.length
     cores = len(os.sched_getaffinity(0))
     workers = max(1, min(data.workers or cores, len(todo)))
+    held = " + ".join(f"{c['trajectories']} {split}" for split, c in counts.items()
+                      if split != "train")
     print(f"collecting {counts['train']['trajectories']} train + "
-          f"{counts['test']['trajectories']} test trajectories x {data.length} actions = "
+          f"{held} trajectories x {data.length} actions = "
           f"{n_trans} transitions in {len(plan)} shards into {out}"
           + (f"; {len(plan) - len(todo)} shards already done" if len(todo) < len(plan) else "")
           + (f"; {workers} worker(s)" if todo else "; nothing left to do")

@@ -4,14 +4,18 @@ Checks, per split: the manifest parses and has the expected format; the collecti
 every planned shard is listed and present; each shard's files (the branch and planner files
 included where the config has them) exist with the shapes and dtypes the config implies,
 match their manifest checksums, and were made with the data set's config (`config_id`, also
-recorded in the shard's own shard.json); the counts add up.
+recorded in the shard's own shard.json) from its split's seed stream (data/splits.py); the
+counts add up; the splits are those the config collects (a val or confirm split where its
+`data.*_trajectories` is set, none elsewhere).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from ropelab.config import DataConfig, from_dict
 from ropelab.data import storage
+from ropelab.data.collect import shard_seed, split_sizes
 from ropelab.utils.errors import UserError
 
 
@@ -24,7 +28,7 @@ def verify(root: Path) -> list[str]:
         return [str(e)]
     try:
         return _check(root, manifest)
-    except (KeyError, TypeError, AttributeError) as e:
+    except (KeyError, TypeError, AttributeError, UserError) as e:
         return [f"{root / storage.MANIFEST}: malformed manifest ({type(e).__name__}: {e})"]
 
 
@@ -35,7 +39,12 @@ def _check(root: Path, manifest: dict) -> list[str]:
     if not manifest.get("complete"):
         problems.append(f"{root}: collection incomplete; finish it with `ropelab collect "
                         "--resume` and the same flags")
-    for split in storage.SPLITS:
+    data = from_dict(DataConfig, manifest["config"]["data"], "manifest config.data")
+    planned = [name for name, _ in split_sizes(data)]
+    if sorted(manifest["splits"]) != sorted(planned):
+        problems.append(f"{root / storage.MANIFEST}: splits {sorted(manifest['splits'])}, but "
+                        f"its config collects {sorted(planned)}")
+    for split in [name for name in planned if name in manifest["splits"]]:
         info = manifest["splits"][split]
         shards = info["shards"]
         indices = sorted(e["index"] for e in shards)
@@ -50,6 +59,9 @@ def _check(root: Path, manifest: dict) -> list[str]:
                             f"{manifest['counts'][split]['trajectories']}")
         for entry in shards:
             problems += storage.check_shard(root / split / entry["name"], entry, manifest)
+            if entry.get("seed") != shard_seed(data.seed, split, entry["index"]):
+                problems.append(f"{root / split / entry['name']}: seed {entry.get('seed')} is "
+                                f"not split {split!r}'s stream (data/splits.py)")
         listed = {e["name"] for e in shards}
         for extra in sorted((root / split).glob("shard_*")):
             if extra.name not in listed:

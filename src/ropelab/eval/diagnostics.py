@@ -1,7 +1,8 @@
 """Representation diagnostics that need no planner: does the latent know where the rope is?
 
-`ropelab diagnose --run RUN --data DATA --out DIR` measures, on the held-out test split (and
-on train frames for fitting the probe), three things a good planning latent should have
+`ropelab diagnose --run RUN --data DATA --out DIR` measures, on the held-out split (the val
+split where the data set has one, else test: `data.splits.held_out_split`; below "test frames")
+and on train frames for fitting the probe, three things a good planning latent should have
 (docs/evaluation.md, "Representation diagnostics"):
 
 (a) Rank agreement of the planner's cost with the truth: the Spearman correlation between
@@ -50,6 +51,7 @@ from torch import Tensor
 
 from ropelab.config import SimConfig
 from ropelab.data import storage
+from ropelab.data.splits import held_out_split
 from ropelab.data.storage import SplitArrays
 from ropelab.eval.encoding import encode_frames, pair_distances, predict_latents
 from ropelab.eval.measures import MIN_PROBE_FRAMES, DiagnoseOptions
@@ -196,14 +198,17 @@ def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None =
     dataset = storage.open_dataset(data)
     storage.check_dataset_simulator(data, allow_sim_mismatch)
     check_run_simulator(run, allow_sim_mismatch)
-    splits = {name: dataset.split(name) for name in ("train", "test")}
+    held = held_out_split(dataset.manifest)  # val where there is one: no evaluation start
+    splits = {name: dataset.split(name) for name in ("train", held)}
     for name, arrays in splits.items():
         if arrays.n_trajectories == 0:
             raise UserError(f"{data}: split {name!r} is empty; diagnose needs train frames "
                             "for the probe and test frames to measure")
     device = resolve_device(options.device)
     model = load_model(run, "best", device)
-    result = measure(model, splits["train"], splits["test"], options, device, dataset.sim)
+    result = measure(model, splits["train"], splits[held], options, device, dataset.sim)
+    if held != "test":  # a diagnostics.json of a data set without val reads as it always did
+        result["frames"]["split"] = held
     rs = ranking_set(dataset, options.ranking_states, options.ranking_candidates, options.seed,
                      cache_dir if cache_dir is not None else out)
     result["action_ranking"] = {**rank_model(model, rs, device),

@@ -9,6 +9,14 @@ only on (EvalConfig.seed, the goal's seed key, j) (`task.goal_seed_key`: the bui
 keep their keys, a new goal gets one from its name), so a list with fewer goals or episodes is
 a sub-list of a larger one, and registering a goal changes no existing episode.
 
+Two draws (docs/evaluation.md, "Selection and confirmation"): the SELECTION draw above, from
+the test split, is the list rows are compared and chosen on. The CONFIRMATION draw
+(`split="confirm"`, the data set's confirm split, another eval seed) gives every episode a
+start of its own: episode j of the i-th goal starts from trajectory `order[j * G + i]` of a
+seeded permutation of the split (G goals), so the first N episodes of each goal (the oracle's
+subset) start from G * N distinct states and a list with fewer episodes is a sub-list. Its
+meta names the draw (`draw`), which every result run on it copies.
+
 The goal image is rendered from the goal state in the episode's own world (same DR visuals as
 the observations), so a learned model compares like with like. With `EvalConfig.dr` each
 episode draws fresh DR parameters from its seed; the DR of the test split's collection (if
@@ -26,6 +34,7 @@ import hashlib
 import io
 import json
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +48,10 @@ from ropelab.utils.io import read_user_json, write_json
 from ropelab.utils.seeding import child_seed, make_rng
 
 FORMAT = "ropelab-episodes-v1"
-_STREAM_EPISODE, _STREAM_GOAL_TRAJ = 1, 2  # child_seed streams under EvalConfig.seed
+# child_seed streams under EvalConfig.seed; the confirmation draw's start order has its own
+_STREAM_EPISODE, _STREAM_GOAL_TRAJ, _STREAM_CONFIRM_STARTS = 1, 2, 3
+SELECTION, CONFIRMATION = "selection", "confirmation"  # the draws; a list's meta `draw`
+SPLIT_OF_DRAW = {SELECTION: "test", CONFIRMATION: "confirm"}  # where each draw's starts are
 
 
 @dataclass
@@ -50,7 +62,7 @@ class Episode:
     goal: str  # "0" | "45" | "90" | "135" | "random"
     index: int  # j-th episode of this goal
     seed: int  # the controller's rng for this episode: make_rng(seed)
-    start_trajectory: int  # test-split trajectory whose first frame is the start
+    start_trajectory: int  # trajectory of the draw's split whose first frame is the start
     start_state: np.ndarray  # float64 physics state (RopeWorld.get_state)
     goal_links: np.ndarray  # (25, 2) metres
     goal_state: np.ndarray  # float64 physics state of the goal
@@ -105,6 +117,12 @@ class EpisodeSet:
                 kept.append(e)
         return EpisodeSet(kept, self.sim, dict(self.meta))
 
+    @property
+    def draw(self) -> str:
+        """SELECTION or CONFIRMATION: which draw the list is (lists without the key are
+        selection draws, written before the confirmation draw existed)."""
+        return self.meta.get("draw", SELECTION)
+
     def by_goal(self) -> dict[str, list[Episode]]:
         out: dict[str, list[Episode]] = {}
         for e in self.episodes:
@@ -135,8 +153,10 @@ def check_goals(goals: tuple[str, ...] | list[str]) -> None:
 
 
 def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None = None,
-                     randomization: RandomizationConfig | None = None) -> EpisodeSet:
-    """Draw the episode list for `eval_cfg` from `data_dir`'s test split (see module doc).
+                     randomization: RandomizationConfig | None = None,
+                     draw: str = SELECTION) -> EpisodeSet:
+    """Draw the episode list for `eval_cfg` from `data_dir`'s held-out split (see module doc):
+    the test split for the SELECTION draw, the confirm split for the CONFIRMATION draw.
 
     `sim` defaults to the data set's simulator config; another one is a UserError, since the
     test states belong to the data set's model. `randomization` (the DR ranges, used only with
@@ -149,9 +169,15 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
     check_goals(eval_cfg.goals)
     if eval_cfg.episodes < 1:
         raise UserError(f"eval.episodes must be >= 1, got {eval_cfg.episodes}")
+    if draw not in SPLIT_OF_DRAW:
+        raise ValueError(f"unknown draw {draw!r}: {SELECTION} or {CONFIRMATION}")
+    split = SPLIT_OF_DRAW[draw]
     ds = open_dataset(data_dir)
-    has_test = bool(ds.manifest.get("splits", {}).get("test", {}).get("shards"))
-    n_test = ds.split("test").n_trajectories if has_test else 0
+    has_test = bool(ds.manifest.get("splits", {}).get(split, {}).get("shards"))
+    n_test = ds.split(split).n_trajectories if has_test else 0
+    if n_test == 0 and draw == CONFIRMATION:
+        raise UserError(f"{data_dir} has no confirm split: the confirmation draw starts from "
+                        "it; collect with --set data.confirm_trajectories=N")
     if n_test == 0:
         raise UserError(f"{data_dir} has no test split: evaluation starts from held-out "
                         "trajectories; collect with --test-trajectories >= 1")
@@ -162,19 +188,20 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
     if RANDOM_GOAL in eval_cfg.goals and n_test < 2:
         raise UserError(f"{data_dir}: a 'random' goal needs >= 2 test trajectories")
     rcfg = randomization or ds.randomization or RandomizationConfig()
-    test = ds.split("test")
+    test = ds.split(split)
     last = test.length  # index of a trajectory's final frame
-    starts = make_rng(eval_cfg.seed).permutation(n_test)
+    start_of = _confirmation_starts(data_dir, eval_cfg, n_test) if draw == CONFIRMATION \
+        else _selection_starts(eval_cfg, n_test)
 
     world = RopeWorld(sim)
     episodes: list[Episode] = []
     try:
-        for g in eval_cfg.goals:
+        for i, g in enumerate(eval_cfg.goals):
             gkey = goal_seed_key(g)
             fixed = None if g == RANDOM_GOAL else named_goal(g, sim)
             for j in range(eval_cfg.episodes):
                 seed = child_seed(eval_cfg.seed, _STREAM_EPISODE, gkey, j)
-                start = int(starts[j % n_test])
+                start = start_of(i, j)
                 dr = draw_dr(rcfg, make_rng(seed, 0), n_links=sim.n_links) if eval_cfg.dr \
                     else None
                 other = None
@@ -198,9 +225,32 @@ def make_episode_set(data_dir: Path, eval_cfg: EvalConfig, sim: SimConfig | None
         world.close()
     meta = {"data": str(Path(data_dir).resolve()), "data_config_id": ds.manifest.get("config_id"),
             "test_split_dr": bool(ds.manifest["config"]["data"]["dr"]),
-            "test_trajectories": int(n_test), "eval": to_dict(eval_cfg),
+            f"{split}_trajectories": int(n_test), "eval": to_dict(eval_cfg),
             "randomization": to_dict(rcfg) if eval_cfg.dr else None}
+    if draw == CONFIRMATION:  # a selection list's meta stays what it always was
+        meta.update(draw=CONFIRMATION, split=split)
     return EpisodeSet(episodes, sim, meta)
+
+
+def _selection_starts(eval_cfg: EvalConfig, n: int) -> Callable[[int, int], int]:
+    """(goal index, j) -> start trajectory: episode j of every goal from the same one."""
+    order = make_rng(eval_cfg.seed).permutation(n)
+    return lambda i, j: int(order[j % n])
+
+
+def _confirmation_starts(data_dir: Path, eval_cfg: EvalConfig, n: int
+                         ) -> Callable[[int, int], int]:
+    """(goal index, j) -> start trajectory: a start of its own for every episode; UserError
+    when the confirm split holds fewer trajectories than the list has episodes."""
+    goals = len(eval_cfg.goals)
+    needed = goals * eval_cfg.episodes
+    if n < needed:
+        raise UserError(f"{data_dir}: the confirmation draw gives each of its {needed} episodes "
+                        f"({goals} goals x {eval_cfg.episodes}) a start of its own, but the "
+                        f"confirm split holds {n} trajectories; collect with "
+                        f"--set data.confirm_trajectories={needed} (or more)")
+    order = make_rng(eval_cfg.seed, _STREAM_CONFIRM_STARTS).permutation(n)
+    return lambda i, j: int(order[j * goals + i])
 
 
 def save_episodes(path: Path, eset: EpisodeSet) -> Path:

@@ -3,7 +3,8 @@
 A one-step planner only has to rank K candidate drags from one state. This measures exactly
 that, without planning episodes (docs/evaluation.md, "Action ranking"):
 
-1. States and goals (`ranking_set`): M held-out frames, test trajectories at steps
+1. States and goals (`ranking_set`): M held-out frames (the val split where the data set has
+   one, else test: `data.splits.held_out_split`; "test" below), test trajectories at steps
    1 <= t <= T - 2 (no evaluation episode starts at t = 0 or aims at a final frame t = T), each
    with a goal that is, alternately, far (a frame 1..T-1 of another test trajectory) or near
    (the frame two drags later in the same trajectory, where a planner must resolve small
@@ -32,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from ropelab.data.splits import held_out_split
 from ropelab.data.storage import Dataset
 from ropelab.eval.stats import spearman
 from ropelab.task import IMAGE_COSTS, geom_errors
@@ -101,7 +103,7 @@ def _simulate(dataset: Dataset, states: int, candidates: int, seed: int) -> Rank
     from ropelab.plan.samplers import sample_candidates
     from ropelab.sim.world import RopeWorld
 
-    test = dataset.split("test")
+    test = dataset.split(held_out_split(dataset.manifest))
     draws = _draw(test, states, seed)
     world = RopeWorld(dataset.sim)
     images, goals, kinds, actions, nexts, errors = [], [], [], [], [], []

@@ -25,6 +25,8 @@ data:
   trajectories: 800
   length: 10
   test_trajectories: 80
+  val_trajectories: 80      # checkpoint choice and the screens read these, not the test split
+  confirm_trajectories: 150 # the confirmation draw (--confirm): a start for each of 5 x 30
 train:
   epochs: 5
   batch_size: 128
@@ -43,6 +45,10 @@ study:
   latent_oracle: true   # every trained row also with true dynamics and its own cost
   diagnostics: true     # the action-ranking check among them
   seeds: [0, 1, 2]
+  confirm_seed: 1       # --confirm: the rows docs quote, on episodes nothing was chosen on
+  confirm_rows: ["ours", "cfm", "visual_forward", "ours change anchored",
+                 "ours change anchored untrained", "visual_forward sw", "ours latent_oracle",
+                 "oracle_sw"]
   single_seed_methods: ["cfm", "visual_forward", "visual_forward sw", "ours sw", "ours swd noop",
                         "ours change anchored untrained", "ours change anchored branches",
                         "ours change anchored 200 states", "ours change anchored planner data"]

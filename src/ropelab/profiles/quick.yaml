@@ -13,6 +13,8 @@ data:
   trajectories: 800     # 8,000 transitions per condition
   length: 10
   test_trajectories: 80
+  val_trajectories: 80      # checkpoint choice and the screens read these, not the test split
+  confirm_trajectories: 150 # the confirmation draw (--confirm): a start for each of 5 x 30
 train:
   epochs: 5             # ~310 steps of batch 128 per method
   batch_size: 128
@@ -28,3 +30,4 @@ study:
   dr: true
   seeds: [0, 1, 2]
   single_seed_methods: ["visual_forward", "autoencoder", "planet"]  # one seed each (budget)
+  confirm_seed: 1       # --confirm: every row again, on episodes nothing was chosen on

@@ -9,7 +9,14 @@ STUDY/data/{nodr,dr}-KEY/                      collect/CONDITION
 STUDY/runs/METHOD[-seedN]-CONDITION-KEY/       train/LABEL/CONDITION[/seedN]
 STUDY/results/CONDITION/SLUG[-seedN]-KEY/      eval/LABEL/CONDITION[/seedN]
 STUDY/diagnostics/CONDITION/RUN/               diagnose/LABEL/CONDITION[/seedN]
+STUDY/results/CONDITION-confirm/episodes-KEY/  confirm/episodes/CONDITION
+STUDY/results/CONDITION-confirm/SLUG[-seedN]-KEY/  confirm/eval/LABEL/CONDITION[/seedN]
 ```
+
+The last two are the confirmation draw (`confirm_stages`, run by `ropelab reproduce
+--confirm`; docs/evaluation.md, "Selection and confirmation"): the selection's eval stages of
+the `study.confirm_rows`, again with the same runs, on an episode list drawn from the data
+set's confirm split with eval seed `study.confirm_seed`.
 
 Each KEY hashes everything that decides the stage's output, so editing the profile reruns
 exactly the stages it affects. Rows: the methods, the `study.variants` (a method with
@@ -32,6 +39,8 @@ from ropelab.utils.errors import UserError
 COST_PLAN_KEYS = ("plan.anchor_cost=",)
 
 CONDITIONS = ("nodr", "dr")  # without and with domain randomization (Tables 1 and 2)
+CONFIRM_SUFFIX = "-confirm"  # results/CONDITION-confirm/: the confirmation draw's results
+CONFIRM_ALWAYS = ("noop", "oracle")  # confirmed with any row: G is normalised by them
 
 
 def seed_suffix(seed: int, sep: str) -> str:
@@ -69,7 +78,7 @@ class Stage:
     what it runs."""
 
     name: str
-    kind: str  # "collect" | "train" | "eval" | "diagnose"
+    kind: str  # "collect" | "train" | "eval" | "diagnose" | "episodes" (a confirmation draw)
     condition: str
     path: str
     cfg: Config  # the config the stage runs with
@@ -284,4 +293,50 @@ class StudyPlan:
                                          label=row.label, seed=seed, method=row.method,
                                          run=run, data=row_data, reuses=made.get(path, "")))
                         made.setdefault(path, out[-1].name)
+        return out
+
+    # ---- the confirmation draw ---------------------------------------------------------
+    def confirm_labels(self) -> list[str]:
+        """The eval rows and controllers the confirmation draw reruns, in plan order:
+        `study.confirm_rows` (all when empty) and CONFIRM_ALWAYS; UserError for a name that
+        is not one of the study's."""
+        labels = list(dict.fromkeys(s.label for s in self.stages if s.kind == "eval"))
+        asked = self.cfg.study.confirm_rows
+        unknown = [label for label in asked if label not in labels]
+        if unknown:
+            raise UserError(f"study.confirm_rows: {unknown} not among this study's rows and "
+                            f"controllers: {', '.join(labels)}")
+        keep = set(asked or labels) | set(CONFIRM_ALWAYS)
+        return [label for label in labels if label in keep]
+
+    def confirm_cfg(self, cfg: Config) -> Config:
+        """`cfg` with the confirmation draw's eval seed."""
+        return dataclasses.replace(cfg, eval=dataclasses.replace(
+            cfg.eval, seed=self.cfg.study.confirm_seed))
+
+    @cached_property
+    def confirm_stages(self) -> list[Stage]:
+        """The confirmation draw's stages, to run after `stages`: per condition its episode
+        list, then each confirmed eval stage again on it, with the same run (no training),
+        into results/CONDITION-confirm/ under its selection key rehashed with the seed."""
+        keep = set(self.confirm_labels())
+        out: list[Stage] = []
+        for condition in self.conditions:
+            data = self.data_path(condition)
+            cfg = self.confirm_cfg(self.eval_cfg(condition))
+            draw_key = config_hash(dataclasses.replace(cfg.eval, oracle_episodes=0),
+                                   cfg.randomization if cfg.eval.dr else None,
+                                   data.rsplit("/", 1)[1])
+            root = f"results/{condition}{CONFIRM_SUFFIX}"
+            episodes = f"{root}/episodes-{draw_key}"
+            out.append(Stage(f"confirm/episodes/{condition}", "episodes", condition, episodes,
+                             cfg, data=data))
+            for s in self.stages:
+                if s.kind != "eval" or s.condition != condition or s.label not in keep:
+                    continue
+                prefix, key = s.path.rsplit("/", 1)[1].rsplit("-", 1)
+                path = f"{root}/{prefix}-{config_hash(key, self.cfg.study.confirm_seed)}"
+                out.append(dataclasses.replace(s, name=f"confirm/{s.name}", path=path,
+                                               cfg=self.confirm_cfg(s.cfg),
+                                               episodes=f"{episodes}/episodes.json"))
         return out

@@ -5,7 +5,10 @@ finished stage: its path, seconds, machine, when) and the stage directories that
 `study.plan` names. A stage recorded in stages.json is skipped; so is one whose directory
 another recorded stage made (a variant that trains exactly as its method does reuses that
 run); a stage that was interrupted resumes (collect and train with `resume=True`). The
-report (`ropelab.report`) is written from the saved files afterwards.
+report (`ropelab.report`) is written from the saved files afterwards. With `confirm` the
+plan's confirmation stages run after its own (`StudyPlan.confirm_stages`): the trained runs
+are the recorded ones, so a finished study only draws the confirmation episodes and
+evaluates on them.
 """
 
 from __future__ import annotations
@@ -44,10 +47,14 @@ def machine_line() -> str:
 class Study:
     """Runs and records the stages of one study directory."""
 
-    def __init__(self, cfg: Config, out: Path, allow_sim_mismatch: bool = False) -> None:
+    def __init__(self, cfg: Config, out: Path, allow_sim_mismatch: bool = False,
+                 confirm: bool = False) -> None:
         self.cfg = cfg
         self.plan = StudyPlan(cfg)
         self.plan.stages  # resolves every row: a bad name fails before any stage runs
+        self.confirm = confirm
+        if confirm:
+            self.plan.confirm_stages  # so does a bad study.confirm_rows
         self.out = Path(out)
         self.allow_sim_mismatch = allow_sim_mismatch
         self.records_path = self.out / "stages.json"
@@ -102,6 +109,8 @@ class Study:
                 controller=s.controller or None,
                 episodes_file=self.out / s.episodes if s.episodes else None,
                 allow_sim_mismatch=allow, label=s.label))
+        if s.kind == "episodes":
+            return self.stage(s.name, out, lambda resume: _draw_confirmation(s.cfg, data, out))
         if s.kind == "diagnose":
             from ropelab.eval.diagnostics import diagnose
 
@@ -111,12 +120,22 @@ class Study:
         raise ValueError(f"unknown stage kind {s.kind!r}")
 
     def run(self) -> Path:
-        """Every stage of the plan, in order; returns the study directory."""
+        """Every stage of the plan, in order (then the confirmation's, with `confirm`);
+        returns the study directory."""
         self.out.mkdir(parents=True, exist_ok=True)
         save_config(self.cfg, self.out / "config.yaml")
-        for s in self.plan.stages:
+        for s in self.plan.stages + (self.plan.confirm_stages if self.confirm else []):
             self.execute(s)
         return self.out
+
+
+def _draw_confirmation(cfg: Config, data: Path, out: Path) -> Path:
+    """Write the confirmation draw's episodes.json for `cfg.eval` from `data`'s confirm
+    split into `out`."""
+    from ropelab.eval.episodes import CONFIRMATION, make_episode_set, save_episodes
+
+    eset = make_episode_set(data, cfg.eval, randomization=cfg.randomization, draw=CONFIRMATION)
+    return save_episodes(out / "episodes.json", eset)
 
 
 def resolve_profile(profile: str, overrides: list[str] | None = None) -> Config:
@@ -125,8 +144,9 @@ def resolve_profile(profile: str, overrides: list[str] | None = None) -> Config:
 
 
 def run_study(profile: str, out: Path, overrides: list[str] | None = None,
-              allow_sim_mismatch: bool = False) -> Path:
-    """Run (or resume) the study of `profile` in `out`; returns the study directory."""
+              allow_sim_mismatch: bool = False, confirm: bool = False) -> Path:
+    """Run (or resume) the study of `profile` in `out`, with `confirm` also its confirmation
+    draw; returns the study directory."""
     cfg = resolve_profile(profile, overrides)
     out = Path(out)
     saved = out / "config.yaml"
@@ -134,7 +154,7 @@ def run_study(profile: str, out: Path, overrides: list[str] | None = None,
         log.info(f"{saved}: profile changed since the last run; stages it affects will rerun")
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out} exists and is not a directory")
-    study = Study(cfg, out, allow_sim_mismatch)
+    study = Study(cfg, out, allow_sim_mismatch, confirm)
     print_estimate(study)
     return study.run()
 

@@ -60,7 +60,8 @@ def read_metrics_csv(path: Path) -> list[dict[str, Any]]:
 
 
 def plot_curves(rows: list[dict[str, Any]], out_png: Path, title: str = "") -> None:
-    """Train and test loss (and accuracy, when the method reports it) against epoch."""
+    """Train and held-out (test, or val) loss (and accuracy, when the method reports it)
+    against epoch."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -69,7 +70,7 @@ def plot_curves(rows: list[dict[str, Any]], out_png: Path, title: str = "") -> N
     panels = ["loss"] + (["accuracy"] if any("accuracy" in r for r in rows) else [])
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False)
     for ax, key in zip(axes[0], panels):
-        for split, style in (("train", "-o"), ("test", "-s")):
+        for split, style in (("train", "-o"), ("test", "-s"), ("val", "-s")):  # held out
             pts = [(r["epoch"], r[key]) for r in rows
                    if r.get("split") == split and key in r and math.isfinite(r[key])]
             if pts:

@@ -1,8 +1,11 @@
 """The one trainer: every method trains here, through `WorldModel.loss` and nothing else.
 
 `train(cfg, data_dir, out, resume)` (the `ropelab train` verb) runs Adam with the paper's values
-(TrainConfig), a linear lr warm-up, gradient-norm clipping, a test-set pass every epoch, best and
-last checkpoints, metrics.csv, TensorBoard scalars and figures. See docs/training.md.
+(TrainConfig), a linear lr warm-up, gradient-norm clipping, a held-out pass every epoch, best and
+last checkpoints, metrics.csv, TensorBoard scalars and figures. See docs/training.md. The
+held-out split is the data set's val split where it has one, else its test split
+(`data.splits.held_out_split`): "best" is chosen on it, so with a val split no checkpoint is
+chosen on an evaluation episode's start or goal.
 
 Exact resume: a batch order is a pure function of (seed, epoch) (DistributedSampler.set_epoch),
 the lr a pure function of the step, and a checkpoint holds model, optimizer, epoch, step, the
@@ -70,18 +73,21 @@ def build_model(cfg: Config, device: torch.device) -> WorldModel:
 
 def build_datasets(model: WorldModel, data_dir: Path,
                    train_trajectories: int = 0) -> dict[str, Dataset]:
-    """The data set view the method asks for (`model.data_kind`), for both splits; the train
-    split limited to its first `train_trajectories` trajectories (0: all; the test split is
+    """The data set view the method asks for (`model.data_kind`), for the train split and
+    the held-out one (val, else test: `held_out_split`), keyed by split name; the train split
+    limited to its first `train_trajectories` trajectories (0: all; the held-out split is
     always whole, so runs on different sizes validate on the same frames).
 
     The views raise UserError for a directory that is not a data set, an empty split, too
     few trajectories and images of another size than the models take.
     """
     from ropelab.data.datasets import dataset_for
+    from ropelab.data.splits import held_out_split
 
     length = model.sequence_length() if model.data_kind == "sequence" else 0
+    held = held_out_split(storage.read_manifest(Path(data_dir)))
     return {s: dataset_for(model.data_kind, data_dir, s, length,
-                           train_trajectories if s == "train" else 0) for s in ("train", "test")}
+                           train_trajectories if s == "train" else 0) for s in ("train", held)}
 
 
 def batch_rows(model: WorldModel, batch_size: int, branches: int = 1) -> int:
@@ -244,6 +250,7 @@ class _Trainer:
         self.kept_heap = device.type == "cpu" and keep_freed_memory()
         self.model = build_model(cfg, device)
         self.data = build_datasets(self.model, data_dir, cfg.train.trajectories)
+        self.held_out = next(s for s in self.data if s != "train")  # what "best" is chosen on
         branches = self.data["train"].branches if self.model.data_kind == "branch" else 1
         self.batch_rows = batch_rows(self.model, self.tcfg.batch_size, branches)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.train.lr,
@@ -301,7 +308,7 @@ class _Trainer:
 
     def _figure_batch(self) -> dict[str, Tensor]:
         """A fixed batch of test samples, evenly spaced through the split."""
-        ds = self.data["test"]
+        ds = self.data[self.held_out]
         n = min(FIGURE_SAMPLES, len(ds))
         idx = [round(i * (len(ds) - 1) / max(n - 1, 1)) for i in range(n)]
         return _to(ds.__getitems__(idx), self.device)
@@ -356,7 +363,7 @@ class _Trainer:
         train_row = mean.result(self.info, self.device)
         test_row = self.evaluate()
         if not math.isfinite(test_row["loss"]):
-            raise UserError(f"test loss is {test_row['loss']} after epoch {epoch} (step "
+            raise UserError(f"{self.held_out} loss is {test_row['loss']} after epoch {epoch} (step "
                             f"{self.step}); kept the last good checkpoint "
                             f"{checkpoint_path(self.out, 'last')}; try a lower --lr")
         self.epoch, self.partial = epoch, _Mean()
@@ -417,11 +424,12 @@ class _Trainer:
 
     @torch.no_grad()
     def evaluate(self) -> dict[str, float]:
-        """Sample-weighted test loss and metrics over the whole test split (all ranks).
+        """Sample-weighted loss and metrics over the whole held-out split (all ranks).
 
-        The same shuffled test batches every epoch (a fixed sampler epoch), so epochs compare.
+        The same shuffled held-out batches every epoch (a fixed sampler epoch), so epochs
+        compare.
         """
-        ds = self.data["test"]
+        ds = self.data[self.held_out]
         batches = batch_indices(ds, self.batch_rows, self.info, epoch=0,
                                 seed=self.tcfg.seed, drop_last=False)
         mean = _Mean()
@@ -464,19 +472,20 @@ class _Trainer:
     def _log_epoch(self, epoch: int, train_row: dict[str, float], test_row: dict[str, float],
                    seconds: float, tb: Any) -> None:
         lr = lr_at(self.step - 1, self.tcfg)
-        for split, row in (("train", train_row), ("test", test_row)):
+        held = self.held_out
+        for split, row in (("train", train_row), (held, test_row)):
             self.rows.append({"epoch": epoch, "step": self.step, "split": split, **row,
                               "lr": lr, "seconds": round(seconds, 3)})
         if not self.info.is_main:
             return
         write_metrics_csv(self.out / "metrics.csv", self.rows)
-        for split, row in (("train", train_row), ("test", test_row)):
+        for split, row in (("train", train_row), (held, test_row)):
             for key, value in row.items():
                 tb.add_scalar(f"{split}/{key}", value, self.step)
         tb.flush()
         plot_curves(self.rows, self.out / "figures" / "curves.png", title=self.cfg.model.method)
         acc = {s: f" acc {r['accuracy']:.3f}" if "accuracy" in r else ""
-               for s, r in (("train", train_row), ("test", test_row))}
-        log.info("epoch %d/%d step %d: train loss %.4f%s | test loss %.4f%s | %.1f s",
-                 epoch, self.tcfg.epochs, self.step, train_row["loss"], acc["train"],
-                 test_row["loss"], acc["test"], seconds)
+               for s, r in (("train", train_row), (held, test_row))}
+        log.info("epoch %d/%d step %d: train loss %.4f%s | %s loss %.4f%s | %.1f s",
+                 epoch, self.tcfg.epochs, self.step, train_row["loss"], acc["train"], held,
+                 test_row["loss"], acc[held], seconds)
