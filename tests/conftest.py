@@ -2,7 +2,8 @@
 
 `tiny_dataset` / `tiny_dataset_dr`: 12 train trajectories x 5 actions + 4 test trajectories,
 seed 0, 4 trajectories per shard, collected in-process (workers 1) once per test session;
-`tiny_config(dr=False, **data_fields)` builds their Config (for variations).
+`tiny_config(dr=False, **data_fields)` builds their Config (for variations);
+`tiny_dataset_splits`: the tiny data set with a val and a confirm split besides (SPLITS).
 """
 
 from __future__ import annotations
@@ -48,3 +49,15 @@ def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def tiny_dataset_dr(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Path of a real tiny data set with domain randomization."""
     return _collect(tmp_path_factory, "tiny_dr", dr=True)
+
+
+SPLITS = {"val_trajectories": 3, "confirm_trajectories": 10}  # confirm: 5 goals x 2 episodes
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset_splits(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny data set (same train and test bytes) with a val and a confirm split."""
+    from ropelab.data.collect import collect
+
+    out = tmp_path_factory.mktemp("datasets") / "tiny_splits"
+    return collect(make_tiny_config(**SPLITS), out)
