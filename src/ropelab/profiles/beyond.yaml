@@ -17,6 +17,8 @@ data:
   trajectories: 800
   length: 10
   test_trajectories: 80
+  val_trajectories: 80      # as quick (its data set, so its stages, are quick's)
+  confirm_trajectories: 150
 train:
   epochs: 5
   batch_size: 128
