@@ -11,7 +11,7 @@ a sub-list of a larger one, and registering a goal changes no existing episode.
 
 Two draws (docs/evaluation.md, "Selection and confirmation"): the SELECTION draw above, from
 the test split, is the list rows are compared and chosen on. The CONFIRMATION draw
-(`split="confirm"`, the data set's confirm split, another eval seed) gives every episode a
+(`draw=CONFIRMATION`: the data set's confirm split, another eval seed) gives every episode a
 start of its own: episode j of the i-th goal starts from trajectory `order[j * G + i]` of a
 seeded permutation of the split (G goals), so the first N episodes of each goal (the oracle's
 subset) start from G * N distinct states and a list with fewer episodes is a sub-list. Its
@@ -33,8 +33,8 @@ import base64
 import hashlib
 import io
 import json
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
