@@ -80,3 +80,9 @@ def test_reproduce_help_names_confirm():
     r = subprocess.run([sys.executable, "-m", "ropelab", "reproduce", "--help"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "--confirm" in r.stdout and "confirm split" in r.stdout
+
+
+def test_confirm_without_a_confirm_split_fails_before_any_stage(tmp_path):
+    with pytest.raises(UserError, match="data.confirm_trajectories >= 2"):
+        reproduce("smoke", tmp_path / "study", TINY[:-1], confirm=True)
+    assert not (tmp_path / "study" / "stages.json").exists()

@@ -82,3 +82,15 @@ def test_the_action_ranking_check_reads_the_val_split(tiny_dataset_splits):
     val = ds.split("val").obs(np.arange(3))  # (3, T+1, H, W, 3)
     for image in rs.images:
         assert (val == image).all(axis=(-3, -2, -1)).any()
+
+
+def test_diagnose_measures_on_the_val_split(untrained_run, tiny_dataset_splits, tmp_path):
+    import json
+
+    from ropelab.eval.diagnostics import diagnose
+    from ropelab.eval.measures import DiagnoseOptions
+
+    options = DiagnoseOptions(pairs=20, ranking_states=2, ranking_candidates=2)
+    out = diagnose(untrained_run, tiny_dataset_splits, tmp_path / "diag", options)
+    frames = json.loads((out / "diagnostics.json").read_text())["frames"]
+    assert frames["split"] == "val" and frames["test_trajectories"] == 3

@@ -207,7 +207,8 @@ class StudyPlan:
             data = dataclasses.replace(data, planner=self.run_path(ref, condition, ref.seeds[0]))
         if key_view(data) == key_view(base.data):
             return None
-        return dataclasses.replace(base, data=data)
+        # no confirm split: the confirmation draw, like the selection's, is the condition's
+        return dataclasses.replace(base, data=dataclasses.replace(data, confirm_trajectories=0))
 
     def train_cfg(self, row: Row, condition: str, seed: int) -> Config:
         base = row.cfg

@@ -53,8 +53,9 @@ class Study:
         self.plan = StudyPlan(cfg)
         self.plan.stages  # resolves every row: a bad name fails before any stage runs
         self.confirm = confirm
-        if confirm:
-            self.plan.confirm_stages  # so does a bad study.confirm_rows
+        if confirm:  # a bad study.confirm_rows or a too small confirm split fails here too
+            self.plan.confirm_stages
+            _check_confirm_split(cfg)
         self.out = Path(out)
         self.allow_sim_mismatch = allow_sim_mismatch
         self.records_path = self.out / "stages.json"
@@ -127,6 +128,16 @@ class Study:
         for s in self.plan.stages + (self.plan.confirm_stages if self.confirm else []):
             self.execute(s)
         return self.out
+
+
+def _check_confirm_split(cfg: Config) -> None:
+    """UserError unless the data sets hold a start for every confirmation episode."""
+    goals, episodes = len(cfg.eval.goals), cfg.eval.episodes
+    if cfg.data.confirm_trajectories < goals * episodes:
+        raise UserError(f"--confirm gives each of {goals} goals x {episodes} episodes a start "
+                        f"of its own: set data.confirm_trajectories >= {goals * episodes} "
+                        f"(it is {cfg.data.confirm_trajectories}), e.g. --set "
+                        f"data.confirm_trajectories={goals * episodes}")
 
 
 def _draw_confirmation(cfg: Config, data: Path, out: Path) -> Path:
