@@ -19,12 +19,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from ropelab.data import storage
+from ropelab.data.layout import SPLITS
 
 VAL, CONFIRM = "val", "confirm"
 EXTRA_SPLITS = (VAL, CONFIRM)  # collected only when their data.*_trajectories is set
 # split -> its `s` in child_seed(seed, s, i): the format's own splits first, in their order
-SPLIT_STREAMS = {name: s for s, name in enumerate((*storage.SPLITS, *EXTRA_SPLITS))}
+SPLIT_STREAMS = {name: s for s, name in enumerate((*SPLITS, *EXTRA_SPLITS))}
 
 
 def has_split(manifest: dict[str, Any], name: str) -> bool:

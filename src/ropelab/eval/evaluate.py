@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 
 from ropelab.config import Config, config_hash, to_dict
-from ropelab.data import storage
-from ropelab.data.storage import MANIFEST
+from ropelab.data.layout import MANIFEST
+from ropelab.data.sim_version import check_dataset_simulator
 from ropelab.eval.results import (RESULTS_FORMAT, error_curves, load_summary,
                                   summarize_records)
 from ropelab.eval.episodes import EpisodeSet, load_episodes, make_episode_set, save_episodes
@@ -147,7 +147,7 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
     if cfg.eval.oracle_episodes < 0:
         raise UserError(f"eval.oracle_episodes must be >= 0 (0 = every episode), got "
                         f"{cfg.eval.oracle_episodes}")
-    storage.check_dataset_simulator(Path(data), allow_sim_mismatch)
+    check_dataset_simulator(Path(data), allow_sim_mismatch)
     if run is not None:
         check_run_simulator(Path(run), allow_sim_mismatch)
     out = Path(out)

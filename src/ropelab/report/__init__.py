@@ -13,7 +13,7 @@ import shutil
 from pathlib import Path
 
 from ropelab.config import load_config
-from ropelab.data.storage import MANIFEST
+from ropelab.data.layout import MANIFEST
 from ropelab.report import sections
 from ropelab.report.html import markdown_to_html
 from ropelab.report.loaders import episode_starts, final_errors, load_rows

@@ -30,6 +30,7 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from tqdm import tqdm
 
 from ropelab.config import Config, TrainConfig
+from ropelab.data.layout import read_manifest
 from ropelab.data.sim_version import check_dataset_simulator
 from ropelab.models.base import WorldModel
 from ropelab.train import distributed, rundir
@@ -85,7 +86,7 @@ def build_datasets(model: WorldModel, data_dir: Path,
     from ropelab.data.splits import held_out_split
 
     length = model.sequence_length() if model.data_kind == "sequence" else 0
-    held = held_out_split(storage.read_manifest(Path(data_dir)))
+    held = held_out_split(read_manifest(Path(data_dir)))
     return {s: dataset_for(model.data_kind, data_dir, s, length,
                            train_trajectories if s == "train" else 0) for s in ("train", held)}
 
