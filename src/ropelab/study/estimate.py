@@ -179,25 +179,29 @@ def _speedup(workers: int, cores: int, jobs: int) -> float:
 def _step_factor(model: Any, batch_size: int, branches: int = 1) -> float:
     """A training step's cost relative to the calibrated one of its method: the rotated
     negatives a contrastive model adds (the term `rotation_negatives`, at most one per row),
-    and the frames a branch batch encodes (B / NB states and B next frames, against 2 B)."""
+    the frames a branch batch encodes (B / NB states and B next frames, against 2 B), and
+    those an `encode_once` batch encodes (windows of T drags: B (T + 1) / T frames)."""
     terms = getattr(model, "terms", {})
     rotation = terms.get("rotation_negatives")
     rotated = min(rotation.count if rotation is not None else 0, batch_size)
     frames = (1 + 1 / branches) / 2 if "branch_negatives" in terms else 1.0
+    if getattr(model, "encode_once", False):
+        frames = (1 + 1 / model.sequence_length) / 2
     return frames + ROTATION_NEGATIVE_COST * rotated / (2 * batch_size)
 
 
 def _collect_s(cfg: Config, cal: Calibration) -> float:
     d = cfg.data
     test = d.test_trajectories or max(1, d.trajectories // 10)
-    trajectories = d.trajectories + test
+    held_out = test + d.val_trajectories + d.confirm_trajectories
+    trajectories = d.trajectories + held_out
     seconds = (trajectories * (cal.reset_s + cal.render_s)
                + trajectories * d.length * d.branches * (cal.action_s + cal.render_s))
     if d.planner:  # a goal rollout and a planning call of `ours` per planned drag
         seconds += d.planner_trajectories * (d.length * (cal.action_s + cal.plan_action_s["ours"])
                                              + cal.reset_s + cal.render_s)
     shards = (math.ceil(d.trajectories / d.shard_trajectories)
-              + math.ceil(test / d.shard_trajectories))
+              + math.ceil(held_out / d.shard_trajectories))
     return seconds / _speedup(d.workers, cal.cores, shards) + STAGE_OVERHEAD_S
 
 
