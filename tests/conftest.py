@@ -2,7 +2,13 @@
 
 `tiny_dataset` / `tiny_dataset_dr`: 12 train trajectories x 5 actions + 4 test trajectories,
 seed 0, 4 trajectories per shard, collected in-process (workers 1) once per test session;
-`tiny_config(dr=False, **data_fields)` builds their Config (for variations).
+`tiny_config(dr=False, **data_fields)` builds their Config (for variations); `cli(*args)`
+runs `ropelab ARGS` in this process.
+
+ROPELAB_NOMINAL_CALIBRATION=1 (study.estimate.NOMINAL_ENV), set here for this process and the
+`python -m ropelab` processes tests start: the doctor and every study price their stages with
+nominal unit costs instead of seconds of timing; tests/test_estimate.py times the real
+calibration once.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("ROPELAB_NOMINAL_CALIBRATION", "1")
 
 TINY = {"trajectories": 12, "length": 5, "test_trajectories": 4, "shard_trajectories": 4,
         "workers": 1, "seed": 0}
@@ -48,3 +55,22 @@ def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def tiny_dataset_dr(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Path of a real tiny data set with domain randomization."""
     return _collect(tmp_path_factory, "tiny_dr", dr=True)
+
+
+@pytest.fixture
+def cli(capsys: pytest.CaptureFixture[str]):
+    """`cli(*args) -> (exit code, stdout, stderr)` of `ropelab ARGS` run in this process:
+    `main`'s return value, or the code of the SystemExit that argparse raises for bad usage
+    (what `python -m ropelab` exits with either way)."""
+    from ropelab.cli import main
+
+    def run(*args: str) -> tuple[int, str, str]:
+        capsys.readouterr()  # what earlier steps of the test printed is not this command's
+        try:
+            code = main(list(args))
+        except SystemExit as e:
+            code = e.code
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run

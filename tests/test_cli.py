@@ -13,11 +13,6 @@ VERBS = ["collect", "verify", "show", "doctor", "train", "eval", "diagnose", "pl
          "report"]
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ropelab", *args], capture_output=True,
-                          text=True, timeout=120)
-
-
 def test_every_design_verb_is_dispatched():
     assert sorted(DISPATCH) == sorted(VERBS)
 
@@ -36,10 +31,22 @@ def test_help(verb, capsys):
     ["nosuchverb"],
     ["train", "--data", "d"],
 ])
-def test_bad_usage_is_one_line_exit_2(args):
-    r = run(*args)
-    assert r.returncode == 2
-    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+def test_bad_usage_is_one_line_exit_2(cli, args):
+    code, _, err = cli(*args)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1, err
+
+
+def test_python_m_ropelab_exits_with_the_code_of_main(tmp_path):
+    """The one launch of a fresh `python -m ropelab` the CLI tests need (the others call
+    `main` in-process): bad usage (argparse) and a user error (a verb's UserError) each end
+    the real process with exit code 2 and one stderr line, no traceback."""
+    for args, words in ((["nosuchverb"], "invalid choice"),
+                        (["report", str(tmp_path)], "not a study directory")):
+        r = subprocess.run([sys.executable, "-m", "ropelab", *args], capture_output=True,
+                           text=True, timeout=120)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert words in r.stderr and "Traceback" not in r.stderr
 
 
 def test_flags_override_set_override_config():
@@ -52,10 +59,10 @@ def test_flags_override_set_override_config():
     assert cfg.train.batch_size == 8  # from the smoke profile
 
 
-def test_bad_config_file_is_user_error(tmp_path):
-    r = run("train", "--data", "d", "--out", str(tmp_path / "o"), "--config",
-            str(tmp_path / "missing.yaml"))
-    assert r.returncode == 2 and "config file not found" in r.stderr
+def test_bad_config_file_is_user_error(cli, tmp_path):
+    code, _, err = cli("train", "--data", "d", "--out", str(tmp_path / "o"), "--config",
+                       str(tmp_path / "missing.yaml"))
+    assert code == 2 and "config file not found" in err
 
 
 def test_config_flags_take_their_help_from_the_config_fields(capsys):

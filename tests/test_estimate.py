@@ -10,8 +10,9 @@ import pytest
 
 from ropelab.cli import main
 from ropelab.study import StudyPlan, resolve_profile, seed_suffix
-from ropelab.study.estimate import (FITTED, ROTATION_NEGATIVE_COST, STAGE_OVERHEAD_S, Calibration,
-                              describe, estimate)
+from ropelab.study.estimate import (FITTED, METHOD_RATIOS, NOMINAL, NOMINAL_ENV,
+                                    ROTATION_NEGATIVE_COST, STAGE_OVERHEAD_S, Calibration,
+                                    calibrate, describe, estimate)
 
 
 def _calibration(**changes) -> Calibration:
@@ -53,6 +54,58 @@ def test_describe_skips_finished_stages():
     assert describe(stages).startswith("about 6 min")
     assert "1 stage(s) already done" in describe(stages, {"collect/nodr"})
     assert describe(stages, set(stages)).startswith("nothing left to run")
+
+
+def test_calibrate_times_this_machine(monkeypatch):
+    """The real calibration (the suite runs with NOMINAL_ENV), at the smoke profile's batch
+    and K so that it takes a second: every unit cost measured, none of them NOMINAL's."""
+    monkeypatch.delenv(NOMINAL_ENV, raising=False)
+    cfg = resolve_profile("smoke")
+    cal = calibrate(cfg)
+    assert cal.batch_size == cfg.train.batch_size and cal.precision in METHOD_RATIOS
+    assert set(cal.train_step_s) == set(cal.plan_action_s) == {"ours"}
+    timed = [cal.reset_s, cal.action_s, cal.render_s, *cal.train_step_s.values(),
+             *cal.plan_action_s.values()]
+    assert all(t > 0 for t in timed)
+    assert cal.reset_s != NOMINAL["reset_s"] and cal.train_step_s["ours"] != NOMINAL["train_step_s"]
+
+
+def test_nominal_calibration_times_nothing(monkeypatch):
+    monkeypatch.setenv(NOMINAL_ENV, "1")
+    cal = calibrate(methods=("ours", "planet"))
+    assert (cal.reset_s, cal.action_s, cal.render_s) == (
+        NOMINAL["reset_s"], NOMINAL["action_s"], NOMINAL["render_s"])
+    assert cal.train_step_s == {"ours": NOMINAL["train_step_s"],
+                                "planet": NOMINAL["train_step_s"]}
+    assert cal.precision in METHOD_RATIOS and cal.batch_size == 128
+
+
+def test_the_study_ranking_sizes_default_to_the_verbs():
+    """study.ranking_* (what a study diagnoses with) default to `ropelab diagnose`'s
+    defaults, so only a profile that sets them (smoke) checks other sizes."""
+    from ropelab.config import Config
+    from ropelab.eval.diagnostics import study_options
+    from ropelab.eval.measures import DiagnoseOptions
+
+    assert study_options(Config()) == DiagnoseOptions()
+    smoke = study_options(resolve_profile("smoke"))
+    assert (smoke.ranking_states, smoke.ranking_candidates) == (4, 4)
+
+
+def test_diagnose_prices_the_ranking_sizes_of_the_config():
+    """Smaller ranking sizes, smaller diagnose stages; the states are capped at the test
+    split's intermediate frames (smoke: 4 trajectories of 3 actions, so 4)."""
+    cfg = resolve_profile("demo", ["study.diagnostics=true"])
+    big = estimate(StudyPlan(cfg), _calibration())["diagnose/ours/nodr"]
+    cfg.study.ranking_states, cfg.study.ranking_candidates = 4, 4
+    small = estimate(StudyPlan(cfg), _calibration())["diagnose/ours/nodr"]
+    assert small < big
+    smoke = resolve_profile("smoke", ["study.diagnostics=true", "study.methods=[cfm]",
+                                      "study.dr=false"])
+    capped = estimate(StudyPlan(smoke), _calibration())["diagnose/cfm/nodr"]
+    smoke.study.ranking_states = 400  # more than the split holds: the same 4 states
+    assert estimate(StudyPlan(smoke), _calibration())["diagnose/cfm/nodr"] == pytest.approx(
+        capped, rel=1e-12)
 
 
 def test_doctor_prints_bf16_and_estimates(capsys):

@@ -22,7 +22,8 @@ def flip_byte(path, offset=-100):
 
 
 def test_resume_after_sigkill_mid_shard_equals_uninterrupted(tiny_dataset, tmp_path, tiny_flags,
-                                                             shard_files):
+                                                             shard_files, cli):
+    """A real process to SIGKILL; the resume runs in this one."""
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "ropelab", "collect", "--out", str(out), *tiny_flags]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -43,9 +44,9 @@ def test_resume_after_sigkill_mid_shard_equals_uninterrupted(tiny_dataset, tmp_p
     assert proc.returncode == -signal.SIGKILL, "collection ended before it could be killed"
     assert not read_json(out / "manifest.json")["complete"]
     assert verify(out)  # incomplete: verify says so
-    r = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
-    assert "already done" in r.stdout
+    code, stdout, err = cli(*cmd[3:], "--resume")
+    assert code == 0, err
+    assert "already done" in stdout
     assert verify(out) == []
     assert not list(out.glob("*/.shard_*.tmp"))
     assert shard_files(out) == shard_files(tiny_dataset)

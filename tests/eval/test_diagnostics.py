@@ -82,14 +82,48 @@ def test_r2_pooled():
     assert r2_pooled(y, np.broadcast_to(y.mean(0), y.shape)) == pytest.approx(0.0, abs=1e-12)
 
 
+# The ranking check at 4 candidates (its code is the same at 32); its states as many as the
+# tiny test split holds (4 trajectories x steps 1..3): the default 120 is capped to 12.
+RANKING_CANDIDATES, TINY_STATES = 4, 12
+FLAGS = ["--pairs", "50", "--ranking-candidates", str(RANKING_CANDIDATES)]
+
+
+def _diagnose_cli(run, data, out, *extra: str) -> dict:
+    assert main(["diagnose", "--run", str(run), "--data", str(data), "--out", str(out),
+                 *FLAGS, *extra]) == 0
+    return json.loads((out / "diagnostics.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def diagnosed(untrained_run, tiny_dataset, tmp_path_factory):
+    """`ropelab diagnose` of the untrained `ours` run at seed 0: its directory, which also
+    caches the ranking check's simulations for the module's other calls with the same data,
+    sizes and seed (they are the same simulations: keyed by those)."""
+    out = tmp_path_factory.mktemp("diagnosed")
+    _diagnose_cli(untrained_run, tiny_dataset, out)
+    return out
+
+
 @pytest.mark.parametrize("method, dim", [("ours", 8), ("visual_forward", 3 * 64 * 64),
                                          ("planet", 200 + 30 + 1024)])
-def test_diagnose_writes_its_files(tiny_dataset, tmp_path, method, dim):
-    run = make_untrained_run(tmp_path / "run", tiny_dataset, method)
-    out = diagnose(run, tiny_dataset, tmp_path / "diag", DiagnoseOptions(pairs=50))
+def test_diagnose_writes_its_files(tiny_dataset, tmp_path, diagnosed, method, dim):
+    if method == "ours":
+        out = diagnosed
+    else:
+        run = make_untrained_run(tmp_path / "run", tiny_dataset, method)
+        out = diagnose(run, tiny_dataset, tmp_path / "diag",
+                       DiagnoseOptions(pairs=50, ranking_candidates=RANKING_CANDIDATES),
+                       cache_dir=diagnosed)
     assert all((out / name).is_file() for name in FILES)
     result = json.loads((out / "diagnostics.json").read_text())
     assert result["method"] == method and result["latent_dim"] == dim
+    ranking = result["action_ranking"]
+    assert (ranking["states"], ranking["candidates"]) == (TINY_STATES, RANKING_CANDIDATES)
+    assert len(list(diagnosed.glob("ranking-*.npz"))) == 1  # simulated once, then read
+    for key in ("model", "true_dynamics", *ranking["image_costs"]):
+        scores = ranking.get(key) or ranking["image_costs"][key]
+        assert -1 <= scores["rho"] <= 1 and scores["regret"] >= 0
+        assert scores["far"]["states"] + scores["near"]["states"] == TINY_STATES
     # tiny: 12 train and 4 test trajectories of 5 actions (6 frames)
     assert result["frames"] == {"probe_train": 72, "test": 24, "test_trajectories": 4,
                                 "test_transitions": 20}
@@ -119,14 +153,15 @@ def test_diagnose_writes_its_files(tiny_dataset, tmp_path, method, dim):
             np.sin(np.radians(7.5)) / np.sin(np.radians(45)), rel=1e-3)
 
 
-def test_verb_is_deterministic_given_the_seed(untrained_run, tiny_dataset, tmp_path):
-    outs = [tmp_path / name for name in ("a", "b", "c")]
-    for out, seed in zip(outs, (0, 0, 1)):
-        assert main(["diagnose", "--run", str(untrained_run), "--data", str(tiny_dataset),
-                     "--out", str(out), "--pairs", "40", "--seed", str(seed)]) == 0
-    a, b, c = (json.loads((o / "diagnostics.json").read_text()) for o in outs)
-    assert a == b
+def test_verb_is_deterministic_given_the_seed(untrained_run, tiny_dataset, tmp_path, diagnosed):
+    """A second run simulates its own ranking check (in its --out): the same seed, the same
+    bytes, the simulations included; another seed, other pairs and other ranking states."""
+    a = json.loads((diagnosed / "diagnostics.json").read_text())
+    b = _diagnose_cli(untrained_run, tiny_dataset, tmp_path / "b")
+    c = _diagnose_cli(untrained_run, tiny_dataset, tmp_path / "c", "--seed", "1")
+    assert a == b and list((tmp_path / "b").glob("ranking-*.npz"))
     assert a["distance_vs_geom_error"] != c["distance_vs_geom_error"]
+    assert a["action_ranking"]["model"] != c["action_ranking"]["model"]
 
 
 def _copy_without_test(src, dst, empty: bool):

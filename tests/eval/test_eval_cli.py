@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 
 import pytest
 
@@ -28,12 +26,10 @@ def check(code: int, err: str, *words: str) -> None:
     assert all(w in lines[0] for w in words), lines[0]
 
 
-def test_unknown_goal_exits_2_in_a_real_process(tiny_dataset, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "ropelab", "eval", "--controller", "random",
-                           "--data", str(tiny_dataset), "--goals", "90,30",
-                           "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True, timeout=120)
-    check(proc.returncode, proc.stderr, "unknown goal", "'30'")
+def test_unknown_goal_exits_2(cli, tiny_dataset, tmp_path):
+    code, _, err = cli("eval", "--controller", "random", "--data", str(tiny_dataset),
+                       "--goals", "90,30", "--out", str(tmp_path / "out"))
+    check(code, err, "unknown goal", "'30'")
     assert not (tmp_path / "out").exists()
 
 

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -47,11 +45,6 @@ def test_png_goal_and_dataset_start(untrained_plan_run, tiny_dataset, tmp_path):
     np.testing.assert_array_equal(frames[0], open_dataset(tiny_dataset).split("test").obs(1, 0)[0])
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ropelab", *args], capture_output=True,
-                          text=True, timeout=120)
-
-
 def assert_one_line(returncode: int, stderr: str, *words: str) -> None:
     assert returncode == 2, stderr
     lines = stderr.strip().splitlines()
@@ -70,11 +63,11 @@ def bad_pngs(tmp_path_factory) -> dict[str, Path]:
     return {"big": big, "rgba": rgba}
 
 
-def test_plan_without_checkpoint_exits_2_in_a_real_process(tmp_path):
+def test_plan_of_a_run_without_checkpoint_exits_2(cli, tmp_path):
     (tmp_path / "empty").mkdir()
-    proc = run_cli("plan", "--run", str(tmp_path / "empty"), "--goal", "90",
-                   "--out", str(tmp_path / "out"))
-    assert_one_line(proc.returncode, proc.stderr, "no checkpoint")
+    code, _, err = cli("plan", "--run", str(tmp_path / "empty"), "--goal", "90",
+                       "--out", str(tmp_path / "out"))
+    assert_one_line(code, err, "no checkpoint")
     assert not (tmp_path / "out").exists()
 
 

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
 
 from ropelab.cli import main
@@ -20,12 +17,11 @@ def _train(capsys, *args: str) -> tuple[int, str]:
     return code, capsys.readouterr().err
 
 
-def test_wrong_data_path_exits_2_from_a_real_process(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "ropelab", "train", "--method", "cfm",
-                           "--data", str(tmp_path / "missing"), "--out", str(tmp_path / "run")],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    assert "not a ropelab data set" in proc.stderr and "Traceback" not in proc.stderr
+def test_wrong_data_path_exits_2(tmp_path, capsys):
+    code, err = _train(capsys, "--method", "cfm", "--data", str(tmp_path / "missing"),
+                       "--out", str(tmp_path / "run"))
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "not a ropelab data set" in err and "Traceback" not in err
     assert not (tmp_path / "run").exists()
 
 

@@ -183,6 +183,10 @@ class StudyConfig:
     # settings equal another's is reused) and evaluated like a method, on the same episodes.
     variants: dict[str, tuple[str, ...]] = field(default_factory=dict)
     diagnostics: bool = False  # also `ropelab diagnose` every run (~20 s each on 2 cores)
+    # the diagnostics' action-ranking check (eval.ranking), as `ropelab diagnose
+    # --ranking-states / --ranking-candidates` sets it
+    ranking_states: int = key_neutral(120)  # held-out states (at most the test split's)
+    ranking_candidates: int = key_neutral(32)  # simulated candidate drags per state
     # Training-set sizes (transitions) of a scaling study: every method also trains on the
     # data set's first N transitions for each N, as the rows "METHOD n=N" (study.plan;
     # the whole data set is the method's own row), with the same epochs, so gradient steps

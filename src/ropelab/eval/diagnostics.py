@@ -48,12 +48,12 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ropelab.config import SimConfig
+from ropelab.config import Config, SimConfig
 from ropelab.data import storage
 from ropelab.data.storage import SplitArrays
 from ropelab.eval.encoding import encode_frames, pair_distances, predict_latents
 from ropelab.eval.measures import MIN_PROBE_FRAMES, DiagnoseOptions
-from ropelab.eval.ranking import image_cost_scores, rank_model, ranking_set
+from ropelab.eval.ranking import image_cost_scores, rank_model, ranking_set, state_count
 from ropelab.eval.stats import spearman
 from ropelab.models.base import WorldModel
 from ropelab.task import geom_errors
@@ -177,13 +177,21 @@ def _ratio(a: float, b: float) -> float | None:
     return float(a / b) if b > 0 else None
 
 
+def study_options(cfg: Config) -> DiagnoseOptions:
+    """The options a study diagnoses its runs with: the defaults, but the action-ranking
+    check's sizes from `cfg.study` (a toy profile shrinks them)."""
+    return DiagnoseOptions(ranking_states=cfg.study.ranking_states,
+                           ranking_candidates=cfg.study.ranking_candidates)
+
+
 # ---- the verb -----------------------------------------------------------------------------
 def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None = None,
              allow_sim_mismatch: bool = False, cache_dir: Path | None = None) -> Path:
     """Write diagnostics.json, diagnostics.md and scatter.png for `run` on `data` into `out`.
 
     UserError (before any file is written) for a run without a checkpoint, a path that is not
-    a data set, a data set without a non-empty test split, or caps below 2.
+    a data set, a data set without a non-empty test split, or caps below 2. The ranking
+    check draws at most the test split's intermediate frames (`ranking.state_count`).
     """
     from ropelab.train.checkpoint import load_model, resolve
     from ropelab.train.rundir import check_run_simulator
@@ -204,11 +212,13 @@ def diagnose(run: Path, data: Path, out: Path, options: DiagnoseOptions | None =
     device = resolve_device(options.device)
     model = load_model(run, "best", device)
     result = measure(model, splits["train"], splits["test"], options, device, dataset.sim)
-    rs = ranking_set(dataset, options.ranking_states, options.ranking_candidates, options.seed,
+    test = splits["test"]
+    states = state_count(options.ranking_states, test.n_trajectories, test.length)
+    rs = ranking_set(dataset, states, options.ranking_candidates, options.seed,
                      cache_dir if cache_dir is not None else out)
     result["action_ranking"] = {**rank_model(model, rs, device),
                                 "image_costs": image_cost_scores(rs),
-                                "states": options.ranking_states,
+                                "states": states,
                                 "candidates": options.ranking_candidates}
     result = {"format": FORMAT, "run": str(run.resolve()), "checkpoint": checkpoint.stem,
               "method": model.cfg.method, "data": str(data.resolve()), "device": str(device),

@@ -3,7 +3,7 @@
 A one-step planner only has to rank K candidate drags from one state. This measures exactly
 that, without planning episodes (docs/evaluation.md, "Action ranking"):
 
-1. States and goals (`ranking_set`): M held-out frames, test trajectories at steps
+1. States and goals (`ranking_set`): M held-out frames (`state_count`), test trajectories at steps
    1 <= t <= T - 2 (no evaluation episode starts at t = 0 or aims at a final frame t = T), each
    with a goal that is, alternately, far (a frame 1..T-1 of another test trajectory) or near
    (the frame two drags later in the same trajectory, where a planner must resolve small
@@ -60,6 +60,12 @@ class RankingSet:
 def _key(dataset: Dataset, states: int, candidates: int, seed: int) -> str:
     blob = json.dumps([FORMAT, dataset.manifest["config_id"], states, candidates, seed])
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+
+def state_count(wanted: int, n_trajectories: int, length: int) -> int:
+    """The states the check draws: `wanted`, at most the test split's intermediate frames
+    (steps 1..T-2 of each of its trajectories), which a bigger draw could only repeat."""
+    return min(wanted, n_trajectories * max(0, length - 2))
 
 
 def ranking_set(dataset: Dataset, states: int, candidates: int, seed: int,

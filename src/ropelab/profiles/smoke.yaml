@@ -20,3 +20,6 @@ eval:
   goals: ["90", "0", "random"]
   episodes: 1
   oracle_candidates: 4
+study:                  # the action-ranking check of study.diagnostics: its test split's 4 states
+  ranking_states: 4
+  ranking_candidates: 4

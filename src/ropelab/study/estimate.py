@@ -17,6 +17,11 @@ The stages are the study plan's (study.plan), so the estimate prices exactly wha
 method it has no measured cost ratio for is timed directly (`calibrate(methods=...)`).
 It ignores process start-up beyond a constant per stage, and contention from other jobs, so
 expect about +-25% (docs/benchmarks.md compares estimates with measured studies).
+
+Tests switch the calibration off: with NOMINAL_ENV (`ROPELAB_NOMINAL_CALIBRATION=1`) in the
+environment, `calibrate` times nothing and returns NOMINAL's unit costs, so `ropelab doctor`
+and every study still price their stages, without seconds of timing a test does not check
+(tests/conftest.py sets it; a test of the calibration itself removes it).
 """
 
 from __future__ import annotations
@@ -62,6 +67,13 @@ ROTATION_NEGATIVE_COST = 1.76
 # the trainer's data loading and checkpoints; the workers' start-up and model loading). The fp32
 # demo, not used for the fit, is the check (docs/benchmarks.md, "Estimates").
 FITTED = {"collect": 1.5, "train": 1.15, "eval": 1.2, "diagnose": 1.0}
+
+
+NOMINAL_ENV = "ROPELAB_NOMINAL_CALIBRATION"  # "1": `calibrate` returns NOMINAL, times nothing
+# Unit costs of the right order for a 2-core CPU in fp32 (seconds), for NOMINAL_ENV: an
+# estimate from them is not this machine's, only a well-formed one
+NOMINAL = {"reset_s": 0.03, "action_s": 0.008, "render_s": 0.0006, "train_step_s": 1.0,
+           "plan_action_s": 0.005}
 
 
 @dataclass
@@ -158,8 +170,11 @@ def _calibrate_method(method: str, batch_size: int, precision: str,
 
 
 def calibrate(cfg: Config | None = None, methods: tuple[str, ...] = ("ours",)) -> Calibration:
-    """Measure the unit costs here (a few seconds: physics, rendering, `methods`' steps)."""
+    """Measure the unit costs here (a few seconds: physics, rendering, `methods`' steps);
+    NOMINAL's instead, timing nothing, when NOMINAL_ENV is "1" (tests)."""
     cfg = cfg or Config()
+    if os.environ.get(NOMINAL_ENV) == "1":
+        return _nominal(cfg, methods)
     reset_s, action_s, render_s = _calibrate_physics(cfg.sim)
     cal = Calibration(reset_s, action_s, render_s, precision="", batch_size=cfg.train.batch_size,
                       cores=os.cpu_count() or 1)
@@ -168,6 +183,19 @@ def calibrate(cfg: Config | None = None, methods: tuple[str, ...] = ("ours",)) -
             method, cfg.train.batch_size, cfg.train.precision, cfg.plan.candidates)
         cal.train_step_s[method], cal.plan_action_s[method] = train_s, plan_s
     return cal
+
+
+def _nominal(cfg: Config, methods: tuple[str, ...]) -> Calibration:
+    """NOMINAL's unit costs for `methods`, at the precision the trainer would run here."""
+    from ropelab.utils.device import resolve_device, resolve_precision
+
+    precision = str(resolve_precision(cfg.train.precision, resolve_device("cpu")))
+    return Calibration(NOMINAL["reset_s"], NOMINAL["action_s"], NOMINAL["render_s"],
+                       precision=precision.removeprefix("torch."),
+                       batch_size=cfg.train.batch_size,
+                       train_step_s={m: NOMINAL["train_step_s"] for m in methods},
+                       plan_action_s={m: NOMINAL["plan_action_s"] for m in methods},
+                       cores=os.cpu_count() or 1)
 
 
 def _speedup(workers: int, cores: int, jobs: int) -> float:
@@ -233,16 +261,20 @@ def _eval_s(stage: Stage, cal: Calibration) -> float:
 
 
 def _diagnose_s(stage: Stage, cal: Calibration, simulate: bool = True) -> float:
-    """Encoding the probe's, the test and the action-ranking frames (DiagnoseOptions' caps),
-    at a forward pass's share of a training step per 2 B frames, plus, for the first run of
-    a condition (`simulate`), the ranking check's simulated drags, which the others share."""
+    """Encoding the probe's, the test and the action-ranking frames (DiagnoseOptions' caps,
+    the ranking check's sizes from the study config), at a forward pass's share of a
+    training step per 2 B frames, plus, for the first run of a condition (`simulate`), the
+    ranking check's simulated drags, which the others share."""
     from ropelab.eval.measures import DiagnoseOptions
+    from ropelab.eval.ranking import state_count
 
-    o = DiagnoseOptions()
-    ranked = o.ranking_states * (o.ranking_candidates + 2)
+    o, d, study = DiagnoseOptions(), stage.cfg.data, stage.cfg.study
+    test = d.test_trajectories or max(1, d.trajectories // 10)
+    states = state_count(study.ranking_states, test, d.length)
+    ranked = states * (study.ranking_candidates + 2)
     frames = o.probe_frames + o.test_frames + ranked
     per_frame = cal.method_cost(stage.method)[0] * VALIDATION_COST / (2 * cal.batch_size)
-    drags = o.ranking_states * o.ranking_candidates * (cal.action_s + cal.render_s)
+    drags = states * study.ranking_candidates * (cal.action_s + cal.render_s)
     return frames * per_frame + (drags if simulate else 0.0) + STAGE_OVERHEAD_S
 
 

@@ -103,10 +103,10 @@ class Study:
                 episodes_file=self.out / s.episodes if s.episodes else None,
                 allow_sim_mismatch=allow, label=s.label))
         if s.kind == "diagnose":
-            from ropelab.eval.diagnostics import diagnose
+            from ropelab.eval.diagnostics import diagnose, study_options
 
             return self.stage(s.name, out, lambda resume: diagnose(
-                self.out / s.run, data, out, allow_sim_mismatch=allow,
+                self.out / s.run, data, out, study_options(s.cfg), allow_sim_mismatch=allow,
                 cache_dir=out.parent / "ranking"))  # shared by the condition's runs
         raise ValueError(f"unknown stage kind {s.kind!r}")
 

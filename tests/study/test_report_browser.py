@@ -1,7 +1,8 @@
 """The HTML report opens in a real browser: headless Chromium renders it, not blank.
 
-Slow (a small study plus a browser start) and needs Debian's chromium (`make test-slow`
-installs it), so it runs outside the default suite.
+Slow (a browser start, and the tiny study where no other module of the process built it)
+and needs Debian's chromium (`make test-slow` installs it), so it runs outside the default
+suite.
 """
 
 import shutil
@@ -11,23 +12,18 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from ropelab.stages import run_reproduce as reproduce
-
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed")
-def test_report_html_renders_in_headless_chromium(tmp_path):
-    study = tmp_path / "study"
-    reproduce("smoke", study, ["study.methods=[cfm]", "study.controllers=[noop]",
-                               "study.dr=false", "eval.workers=1"])
+def test_report_html_renders_in_headless_chromium(tiny_study, tmp_path):
     png = tmp_path / "shot.png"
     subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                     "--no-first-run", "--disable-background-networking",
                     "--disable-component-update", "--disable-sync",
                     f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,2000",
-                    f"--screenshot={png}", (study / "report.html").as_uri()],
+                    f"--screenshot={png}", (tiny_study / "report.html").as_uri()],
                    check=True, capture_output=True, timeout=120)
     shot = np.asarray(Image.open(png).convert("RGB")).astype(float)
     assert shot.std() > 10, "the screenshot is blank"
