@@ -4,9 +4,9 @@ PY := .venv/bin/python
 DEMO_OUT ?= demo
 # The tests run one per core (each sets OMP_NUM_THREADS=1), up to 4 workers (pytest-xdist);
 # --dist loadscope keeps a module's tests on one worker, so a module fixture is built once.
-# TEST_WORKERS=0 runs them in this process.
+# TEST_WORKERS=0 runs them in this process. --durations=25: the slowest tests, every run.
 TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); [ $$n -gt 4 ] && n=4; echo $$n)
-PYTEST := $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadscope
+PYTEST := $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadscope --durations=25
 
 .PHONY: setup demo test test-slow bench quick paper clean lock
 

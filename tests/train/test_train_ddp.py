@@ -17,6 +17,7 @@ import sys
 import pytest
 import torch
 
+from ropelab.cli import main
 from ropelab.train.checkpoint import checkpoint_path, load_checkpoint
 
 ARGS = ["--method", "cfm", "--epochs", "1", "--max-steps-per-epoch", "1", "--precision", "fp32",
@@ -36,11 +37,9 @@ def test_torchrun_two_cpu_ranks_match_one_process(tiny_dataset, tmp_path):
          "-m", "ropelab", "train", *ARGS, "--batch-size", "10", "--data", str(tiny_dataset),
          "--out", str(ddp)], capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    proc = subprocess.run(
-        [sys.executable, "-m", "ropelab", "train", *ARGS, "--batch-size", "20",
-         "--data", str(tiny_dataset), "--out", str(single)],
-        capture_output=True, text=True, timeout=300, env=env)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    # the single process is this one (one thread: tests/conftest.py sets OMP_NUM_THREADS)
+    assert main(["train", *ARGS, "--batch-size", "20", "--data", str(tiny_dataset),
+                 "--out", str(single)]) == 0
 
     assert json.loads((ddp / "run.json").read_text())["world_size"] == 2
     a, b = _losses(ddp), _losses(single)
