@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ropelab.eval.ranking import ranking_scores, ranking_set
+from ropelab.eval.ranking import ranking_scores, ranking_set, state_count
 
 
 def test_the_truth_ranks_perfectly_and_its_negation_worst():
@@ -70,3 +70,12 @@ def test_a_learned_change_is_also_ranked_under_the_anchored_cost(tiny_dataset):
     assert scores["model_anchored"]["regret"] >= 0.0
     head = build_method("ours", ContrastiveConfig(change_head=16, change_weight=1.0)).eval()
     assert "model_anchored" in rank_model(head, rs, torch.device("cpu"))  # the change head
+
+
+def test_states_are_capped_at_the_test_splits_intermediate_frames():
+    """Steps 1..T-2 of each test trajectory can be a state: 4 trajectories of 5 actions hold
+    12; below that the wanted number stands; a split too short for any is 0 (and `_draw`
+    refuses it with its own message)."""
+    assert state_count(120, 4, 5) == 12
+    assert state_count(7, 4, 5) == 7
+    assert state_count(120, 4, 2) == 0
