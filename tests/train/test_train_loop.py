@@ -109,6 +109,26 @@ def test_nan_loss_stops_and_keeps_last_good_checkpoint(tiny_dataset, tmp_path):
     assert all(torch.isfinite(t).all() for t in last["model"].values())
 
 
+def test_compiled_loss_is_the_loss_module_traced_whole(tiny_dataset):
+    """The fast half of `train.compile` (the slow test below trains both ways, compiling for
+    real): `compile_loss` wraps the trainer's loss module in torch.compile with scalar outputs
+    captured, and dynamo traces a real training batch's loss as one graph, without a break."""
+    from ropelab.train.distributed import LossModule
+    from ropelab.train.loop import build_datasets, compile_loss
+
+    cfg = quick_config(precision="fp32")
+    model = build_model(cfg, torch.device("cpu"))
+    loss_module = LossModule(model)
+    compiled = compile_loss(loss_module)
+    assert isinstance(compiled, torch._dynamo.eval_frame.OptimizedModule)
+    assert compiled._orig_mod is loss_module and torch._dynamo.config.capture_scalar_outputs
+    train_set = build_datasets(model, tiny_dataset, 0)["train"]
+    batch = train_set.__getitems__(list(range(cfg.train.batch_size)))
+    explained = torch._dynamo.explain(loss_module)(batch)
+    assert explained.graph_count == 1 and explained.graph_break_count == 0
+
+
+@pytest.mark.slow  # torch.compile's inductor: the slowest test of the suite by far
 def test_compiled_training_matches_eager(tiny_dataset, tmp_path):
     """`train.compile` runs the same loss through torch.compile: the same weight updates up to
     rounding (the losses alone would not show it: two steps stay near chance). fp32, so that
