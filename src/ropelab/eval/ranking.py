@@ -3,11 +3,11 @@
 A one-step planner only has to rank K candidate drags from one state. This measures exactly
 that, without planning episodes (docs/evaluation.md, "Action ranking"):
 
-1. States and goals (`ranking_set`): M held-out frames (`state_count`), test trajectories at steps
-   1 <= t <= T - 2 (no evaluation episode starts at t = 0 or aims at a final frame t = T), each
-   with a goal that is, alternately, far (a frame 1..T-1 of another test trajectory) or near
-   (the frame two drags later in the same trajectory, where a planner must resolve small
-   differences). K candidates per state from the planner's own sampler, each simulated once in
+1. States and goals (`ranking_set`): M held-out frames (at most `state_count`), test
+   trajectories at steps 1 <= t <= T - 2 (no evaluation episode starts at t = 0 or aims at a
+   final frame t = T), each with a goal that is, alternately, far (a frame 1..T-1 of another
+   test trajectory) or near (the frame two drags later in the same trajectory, where a
+   planner must resolve small differences). K candidates per state from the planner's own sampler, each simulated once in
    the true simulator: next frames, link positions, true geom error to the goal. Cached (one
    .npz per data set and settings), so every run of a study shares the simulations, as the
    oracle's records are shared.
