@@ -26,6 +26,13 @@ def make_untrained_run(out: Path, data_dir: Path, method: str = "ours") -> Path:
 
 
 @pytest.fixture(scope="session")
+def untrained_run_of():
+    """`untrained_run_of(out, data_dir, method="ours") -> Path` (make_untrained_run): a
+    fixture, since a test module importing `conftest` gets whichever conftest came first."""
+    return make_untrained_run
+
+
+@pytest.fixture(scope="session")
 def untrained_run(tmp_path_factory: pytest.TempPathFactory, tiny_dataset: Path) -> Path:
     return make_untrained_run(tmp_path_factory.mktemp("runs") / "ours", tiny_dataset)
 

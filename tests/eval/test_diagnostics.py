@@ -8,7 +8,6 @@ import shutil
 import numpy as np
 import pytest
 
-from conftest import make_untrained_run
 from ropelab.cli import main
 from ropelab.eval.diagnostics import (DiagnoseOptions, diagnose, fit_probe, fit_ridge,
                                       random_pairs, r2_pooled,
@@ -106,11 +105,12 @@ def diagnosed(untrained_run, tiny_dataset, tmp_path_factory):
 
 @pytest.mark.parametrize("method, dim", [("ours", 8), ("visual_forward", 3 * 64 * 64),
                                          ("planet", 200 + 30 + 1024)])
-def test_diagnose_writes_its_files(tiny_dataset, tmp_path, diagnosed, method, dim):
+def test_diagnose_writes_its_files(tiny_dataset, tmp_path, diagnosed, untrained_run_of, method,
+                                   dim):
     if method == "ours":
         out = diagnosed
     else:
-        run = make_untrained_run(tmp_path / "run", tiny_dataset, method)
+        run = untrained_run_of(tmp_path / "run", tiny_dataset, method)
         out = diagnose(run, tiny_dataset, tmp_path / "diag",
                        DiagnoseOptions(pairs=50, ranking_candidates=RANKING_CANDIDATES),
                        cache_dir=diagnosed)
