@@ -150,6 +150,24 @@ def test_a_metric_head_splits_the_cost_from_the_latent():
         _model(metric_head=16)  # nothing would train the head
 
 
+def test_the_descriptor_regression_term_falls_under_training():
+    """The fast half of the test below: a dozen Adam steps on one batch lower the term that
+    regresses the head's outputs (of frames and of predictions) onto the descriptors by a
+    fifth at least (seed 0 falls further: the margin is for rounding across CPUs)."""
+    model = _model(metric_weight=1.0, metric_head=64, metric_mode="descriptor")
+    batch = _transitions(8)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    terms = []
+    for _ in range(12):
+        loss, metrics = model.loss(batch)
+        terms.append(metrics["metric"])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert terms[-1] < 0.8 * terms[0]
+
+
+@pytest.mark.slow  # 150 steps: the predictions need ~100 before they move toward their targets
 def test_the_descriptor_head_regresses_the_cost_of_frames_and_of_predictions():
     """metric_mode=descriptor: the head outputs the sliced-Wasserstein descriptor (its squared
     distance is the cost), regressed for every frame and, through the forward model, for
