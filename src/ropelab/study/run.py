@@ -113,10 +113,10 @@ class Study:
         if s.kind == "episodes":
             return self.stage(s.name, out, lambda resume: _draw_confirmation(s.cfg, data, out))
         if s.kind == "diagnose":
-            from ropelab.eval.diagnostics import diagnose
+            from ropelab.eval.diagnostics import diagnose, study_options
 
             return self.stage(s.name, out, lambda resume: diagnose(
-                self.out / s.run, data, out, allow_sim_mismatch=allow,
+                self.out / s.run, data, out, study_options(s.cfg), allow_sim_mismatch=allow,
                 cache_dir=out.parent / "ranking"))  # shared by the condition's runs
         raise ValueError(f"unknown stage kind {s.kind!r}")
 
