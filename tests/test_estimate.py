@@ -30,6 +30,9 @@ def test_one_estimate_per_stage_of_the_study():
     expected |= {f"{kind}/{m}/{c}{seed_suffix(s, '/')}" for kind in ("train", "eval")
                  for m in methods for s in cfg.study.method_seeds(m) for c in ("nodr", "dr")}
     expected |= {f"eval/{x}/{c}" for x in controllers for c in ("nodr", "dr")}
+    # quick's oracle searches K = 20 with eval.oracle_match: one matched oracle per wider K
+    expected |= {f"eval/{x}/{c}" for x in StudyPlan(cfg).matched_oracles()
+                 for c in ("nodr", "dr")}
     assert "train/ours/dr/seed2" in expected and "train/planet/dr/seed1" not in expected
     assert set(stages) == expected
     assert all(s > 0 for s in stages.values())
@@ -134,13 +137,26 @@ def test_scaling_rows_cost_in_proportion_to_their_data():
 
 def test_rotated_negatives_cost_their_frames():
     cfg = resolve_profile("demo")
-    cfg.study.variants = {"ours rot64": ("model.method=ours", "model.rotation_negatives=64")}
+    plain = ("model.method=ours", "model.encode_once=false")  # rotations need transitions
+    cfg.study.variants = {"ours plain": plain,
+                          "ours rot64": (*plain, "model.rotation_negatives=64")}
     stages = estimate(StudyPlan(cfg), _calibration())
     constant = STAGE_OVERHEAD_S * FITTED["train"]
-    ratio = (stages["train/ours rot64/nodr"] - constant) / (stages["train/ours/nodr"] - constant)
+    ratio = ((stages["train/ours rot64/nodr"] - constant)
+             / (stages["train/ours plain/nodr"] - constant))
     # 64 rotated frames beside the 2 x 128 of a batch, each ROTATION_NEGATIVE_COST of one
     # (float rounding only: 1e-9)
     assert ratio == pytest.approx(1 + ROTATION_NEGATIVE_COST * 64 / 256, rel=1e-9)
+
+
+def test_encode_once_costs_the_frames_it_encodes():
+    cfg = resolve_profile("demo")  # its ours encodes each frame of a 10-drag window once
+    cfg.study.variants = {"ours plain": ("model.method=ours", "model.encode_once=false")}
+    stages = estimate(StudyPlan(cfg), _calibration())
+    constant = STAGE_OVERHEAD_S * FITTED["train"]
+    ratio = ((stages["train/ours/nodr"] - constant)
+             / (stages["train/ours plain/nodr"] - constant))
+    assert ratio == pytest.approx((1 + 1 / 10) / 2, rel=1e-9)  # 11 frames per 10 drags, not 20
 
 
 def test_a_variant_that_repeats_a_training_is_not_estimated_again():

@@ -141,6 +141,7 @@ def test_on_changes_training_and_is_reproducible(tiny_dataset, tmp_path):
     assert _metrics(on[0]) != _metrics(off)
 
 
+@pytest.mark.slow  # fast cover: the mid-epoch resume with augmentation below
 def test_resume_with_augmentation_is_exact(tiny_dataset, tmp_path):
     cfg = {"augment_shift": 4, "augment_pairs": "independent"}
     straight = train(quick_config(epochs=2, **cfg), tiny_dataset, tmp_path / "straight")

@@ -61,6 +61,7 @@ def test_run_directory_and_checkpoint_round_trip(tiny_dataset, tmp_path):
         load_model(tmp_path / "nothing_here")
 
 
+@pytest.mark.slow  # fast cover: the mid-epoch resume below (SIGTERM, resume, bit for bit)
 def test_resume_continues_exactly(tiny_dataset, tmp_path):
     straight = train(quick_config(epochs=2), tiny_dataset, tmp_path / "straight")
     split = train(quick_config(epochs=1), tiny_dataset, tmp_path / "split")
