@@ -85,3 +85,16 @@ def cli(capsys: pytest.CaptureFixture[str]):
         return code, out, err
 
     return run
+
+
+def _flip_byte(path: Path, offset: int = -100) -> None:
+    """Corrupt one byte of `path` in place (a checksum must catch it)."""
+    data = bytearray(path.read_bytes())
+    data[offset] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+@pytest.fixture(scope="session")
+def flip_byte():
+    """`flip_byte(path, offset=-100)`: corrupt one byte of a file in place."""
+    return _flip_byte

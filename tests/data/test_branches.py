@@ -137,13 +137,11 @@ def test_same_seed_gives_the_same_branch_bytes(branched, tiny_config, tmp_path):
 
 
 def test_verify_catches_a_corrupted_branch_array_and_resume_repairs_it(branched, tmp_path,
-                                                                       tiny_config):
+                                                                       tiny_config, flip_byte):
     copy = tmp_path / "copy"
     shutil.copytree(branched, copy)
     bad = copy / "train" / "shard_00001" / "branch_obs.npy"
-    data = bytearray(bad.read_bytes())
-    data[-100] ^= 0xFF
-    bad.write_bytes(bytes(data))
+    flip_byte(bad)
     np.save(copy / "test" / "shard_00000" / "branch_actions.npy",
             np.zeros((4, 5, B, 4), np.float32))
     (copy / "train" / "shard_00002" / "branch_links.npy").unlink()

@@ -47,14 +47,11 @@ def test_held_out_split_is_val_where_there_is_one(tiny_dataset, tiny_dataset_spl
     assert held_out_split(read_manifest(tiny_dataset_splits)) == "val"
 
 
-def test_verify_covers_val_and_confirm(tiny_dataset_splits, tmp_path):
+def test_verify_covers_val_and_confirm(tiny_dataset_splits, tmp_path, flip_byte):
     assert verify(tiny_dataset_splits) == []
     copy = tmp_path / "copy"
     shutil.copytree(tiny_dataset_splits, copy)
-    obs = copy / "confirm" / "shard_00001" / "obs.npy"
-    data = bytearray(obs.read_bytes())
-    data[-7] ^= 0xFF
-    obs.write_bytes(bytes(data))
+    flip_byte(copy / "confirm" / "shard_00001" / "obs.npy", -7)
     manifest = read_manifest(copy)
     manifest["splits"]["val"]["shards"][0]["seed"] += 1
     write_manifest(copy, manifest)

@@ -15,12 +15,6 @@ from ropelab.data.verify import verify
 from ropelab.utils.io import read_json
 
 
-def flip_byte(path, offset=-100):
-    data = bytearray(path.read_bytes())
-    data[offset] ^= 0xFF
-    path.write_bytes(bytes(data))
-
-
 def test_resume_after_sigkill_mid_shard_equals_uninterrupted(tiny_dataset, tmp_path, tiny_flags,
                                                              shard_files, cli):
     """A real process to SIGKILL; the resume runs in this one."""
@@ -55,7 +49,8 @@ def test_resume_after_sigkill_mid_shard_equals_uninterrupted(tiny_dataset, tmp_p
 
 
 def test_verify_names_a_corrupted_shard_and_resume_repairs_it(tiny_dataset, tmp_path, capsys,
-                                                              tiny_config, shard_files):
+                                                              tiny_config, shard_files,
+                                                              flip_byte):
     copy = tmp_path / "copy"
     shutil.copytree(tiny_dataset, copy)
     bad = copy / "train" / "shard_00001" / "obs.npy"

@@ -128,13 +128,11 @@ def test_straight_goal_angles_keep_off_the_evaluation_angles():
 
 
 def test_verify_catches_corruption_and_resume_repairs_it(planner_data, planner_config,
-                                                         tmp_path):
+                                                         tmp_path, flip_byte):
     copy = tmp_path / "copy"
     shutil.copytree(planner_data, copy)
     d = copy / "train" / "shard_00002"
-    data = bytearray((d / "goal_obs.npy").read_bytes())
-    data[-50] ^= 0xFF
-    (d / "goal_obs.npy").write_bytes(bytes(data))
+    flip_byte(d / "goal_obs.npy", -50)
     (d / "goals.json").write_text((d / "goals.json").read_text().replace("state", "straight"))
     (d / "planned.npy").unlink()
     problems = " | ".join(verify(copy))

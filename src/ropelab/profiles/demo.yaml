@@ -15,6 +15,7 @@ plan:
 eval:
   episodes: 10          # per goal: 50 paired episodes per row, 10 start states
   oracle_candidates: 20 # the planners' K: G = 1 is a reference that searches as wide
+  oracle_episodes: 7    # the oracle (and so G) on the first 7 per goal: 35 episodes, 7 starts
 models:
   ours:                 # a change head beside ours (docs/training.md, "The change head"): it
     encode_once: true   # reads detached latents, so ours's encoder, dynamics and row are what
