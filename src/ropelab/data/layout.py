@@ -52,8 +52,8 @@ planned; with branches also `branch_transitions`) and, per split, `planned_shard
 list `shards` of finished shards, each `{name, index, seed, trajectories, trajectory_seeds,
 config_id, sha256: {file: hex}}` (a planner-driven shard's also `policy: "planner"`).
 Trajectory `j` of a split is trajectory `j - first` of the shard holding it, shards in index
-order; shard `i` of split `s` (train 0, test 1, val 2, confirm 3: `data.splits.SPLIT_STREAMS`) was made from `child_seed(data.seed, s, i)`
-alone.
+order; shard `i` of split `s` (train 0, test 1, val 2, confirm 3: `data.splits.SPLIT_STREAMS`)
+was made from `child_seed(data.seed, s, i)` alone.
 """
 
 from __future__ import annotations
