@@ -236,11 +236,12 @@ def _collect_s(cfg: Config, cal: Calibration) -> float:
 def _train_s(stage: Stage, cal: Calibration) -> float:
     cfg = stage.cfg
     d, t = cfg.data, cfg.train
-    test = d.test_trajectories or max(1, d.trajectories // 10)
+    # the best checkpoint is chosen on the val split where there is one, else on test
+    held = d.val_trajectories or d.test_trajectories or max(1, d.trajectories // 10)
     drags = d.branches if "branch_negatives" in getattr(cfg.model, "terms", {}) else 1
     steps = math.ceil((t.trajectories or d.trajectories) * d.length * drags / t.batch_size)
     steps = min(steps, t.max_steps_per_epoch) if t.max_steps_per_epoch else steps
-    validation = math.ceil(test * d.length * drags / t.batch_size) * VALIDATION_COST
+    validation = math.ceil(held * d.length * drags / t.batch_size) * VALIDATION_COST
     step_s = cal.method_cost(stage.method)[0] * _step_factor(cfg.model, t.batch_size,
                                                              d.branches)
     scale = t.batch_size / cal.batch_size  # step cost grows about linearly with the batch
