@@ -4,15 +4,11 @@ head's)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import torch
 from torch import Tensor
 
 from ropelab.models.base import WorldModel
-
-if TYPE_CHECKING:
-    from ropelab.models.contrastive import ContrastiveModel
+from ropelab.models.terms.base import Host
 
 
 class AnchoredCost(WorldModel):
@@ -28,7 +24,7 @@ class AnchoredCost(WorldModel):
     the descriptors' spread, quick) sets where the planner believes the goal is.
     """
 
-    def __init__(self, model: ContrastiveModel) -> None:
+    def __init__(self, model: Host) -> None:
         super().__init__(model.cfg)
         self.model = model
         self.z_dim = model.cfg.z_dim

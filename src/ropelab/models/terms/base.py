@@ -12,19 +12,36 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar, Protocol
 
 import numpy as np
 import torch
 from torch import Tensor, nn
 
 from ropelab.config import SimConfig
+from ropelab.config.methods import ContrastiveConfig
 from ropelab.config.terms import TermConfig
 from ropelab.task import IMAGE_COSTS
 from ropelab.utils.errors import UserError
 
-if TYPE_CHECKING:
-    from ropelab.models.contrastive import ContrastiveModel
+class Host(Protocol):
+    """What a part may use of the model it belongs to (`ContrastiveModel` is the one host).
+    Parts name this protocol rather than the model's class, so the model imports its parts
+    and no part imports the model."""
+
+    cfg: ContrastiveConfig
+    descriptor: Descriptor | None
+    metric_log_scale: nn.Parameter
+
+    def add_module(self, name: str, module: nn.Module | None) -> None: ...
+    def register_parameter(self, name: str, param: nn.Parameter | None) -> None: ...
+    def descriptor_of(self, cost: str) -> Descriptor: ...
+    def encode(self, obs_uint8: Tensor) -> Tensor: ...
+    def predict(self, latent: Tensor, action: Tensor) -> Tensor: ...
+    def project(self, latent: Tensor) -> Tensor: ...
+    def cost_features(self, latent: Tensor) -> Tensor: ...
+    def head_targets(self, images: Tensor) -> Tensor: ...
+    def predicted_change(self, latent: Tensor, action: Tensor, predicted: Tensor) -> Tensor: ...
 
 
 @dataclass
@@ -52,7 +69,7 @@ class Step:
     model's predictions of the rows' next latents, and the image cost's targets (computed on
     the CPU once a step, by the first term that asks)."""
 
-    model: ContrastiveModel
+    model: Host
     enc: Encoded
     z_pred: Tensor  # (R, D) f(z_t, a_t)
     _targets: Tensor | None = field(default=None, repr=False)
@@ -100,10 +117,10 @@ class Term:
     predicts_change: bool = False  # `change` predicts the image cost's descriptor change
     image_cost: str | None = None  # the image cost whose descriptor it regresses
 
-    def __init__(self, cfg: TermConfig, model: ContrastiveModel) -> None:
+    def __init__(self, cfg: TermConfig, model: Host) -> None:
         self.cfg = cfg
 
-    def check(self, parts: list[Term], model: ContrastiveModel) -> None:
+    def check(self, parts: list[Term], model: Host) -> None:
         """UserError for a combination of parts or settings it cannot train with."""
 
     def loss(self, step: Step) -> tuple[Tensor | None, dict[str, Tensor]]:
@@ -118,7 +135,7 @@ class Term:
         """Its extra frames' latents (C, D) as candidates, and their mask (rows, C)."""
         raise NotImplementedError
 
-    def encode(self, model: ContrastiveModel, batch: dict[str, Tensor]) -> Encoded:
+    def encode(self, model: Host, batch: dict[str, Tensor]) -> Encoded:
         """A batch of its own `data_kind`, encoded."""
         raise NotImplementedError
 

@@ -4,16 +4,12 @@ apart from one state (docs/training.md, "Branches")."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
 
-from ropelab.models.terms.base import Encoded, Term
+from ropelab.models.terms.base import Encoded, Host, Term
 from ropelab.utils.errors import UserError
-
-if TYPE_CHECKING:
-    from ropelab.models.contrastive import ContrastiveModel
 
 
 class BranchNegatives(Term):
@@ -22,14 +18,14 @@ class BranchNegatives(Term):
     needs = ("obs", "action", "next_obs")
     data_kind = "branch"
 
-    def check(self, parts: list[Term], model: ContrastiveModel) -> None:
+    def check(self, parts: list[Term], model: Host) -> None:
         """Branch batches are read whole: no sequence batches, no extra frames of others."""
         if model.cfg.encode_once or any(type(p).extra_frames is not Term.extra_frames
                                         for p in parts):
             raise UserError("branch_negatives reads branch batches: set encode_once=false and "
                             "leave rotation_negatives out")
 
-    def encode(self, model: ContrastiveModel, batch: dict[str, Tensor]) -> Encoded:
+    def encode(self, model: Host, batch: dict[str, Tensor]) -> Encoded:
         """B states, each with NB drags (branch 0 the recorded one): B NB transitions from
         one encoder call on [obs; every next_obs]; frame ids: state b, next B + b NB + k.
         With negatives=current the other branches' next frames of the same state are negatives

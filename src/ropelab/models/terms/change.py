@@ -15,19 +15,15 @@ change head".
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor, nn
 
 from ropelab.config.terms import ChangeConfig
-from ropelab.models.terms.base import Step, Term, weight_of
+from ropelab.models.terms.base import Host, Step, Term, weight_of
 from ropelab.models.terms.metric import METRIC_EPS
 from ropelab.task import ACTION_DIM
 from ropelab.utils.errors import UserError
-
-if TYPE_CHECKING:
-    from ropelab.models.contrastive import ContrastiveModel
 
 
 class Change(Term):
@@ -36,7 +32,7 @@ class Change(Term):
     adds = ("change",)
     cfg: ChangeConfig
 
-    def __init__(self, cfg: ChangeConfig, model: ContrastiveModel) -> None:
+    def __init__(self, cfg: ChangeConfig, model: Host) -> None:
         super().__init__(cfg, model)
         self.weight = weight_of(cfg, "change")
         if cfg.head < 0:
@@ -52,7 +48,7 @@ class Change(Term):
             model.add_module("change_head", self.head)
         self.predicts_change = self.head is not None
 
-    def check(self, parts: list[Term], model: ContrastiveModel) -> None:
+    def check(self, parts: list[Term], model: Host) -> None:
         """Without a head, the descriptor head (metric mode descriptor) predicts the change."""
         self.descriptor_heads = [p for p in parts if p is not self and p.predicts_change]
         if self.head is None and not self.descriptor_heads:

@@ -7,20 +7,16 @@ Under DDP the candidates are gathered from every rank with gradients, so each ro
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
 
 from ropelab.config.terms import InfoNCEConfig
 from ropelab.models.losses import info_nce_with_accuracy
-from ropelab.models.terms.base import Encoded, Step, Term
+from ropelab.models.terms.base import Encoded, Host, Step, Term
 from ropelab.utils import distributed
 from ropelab.utils.errors import UserError
 
-
-if TYPE_CHECKING:
-    from ropelab.models.contrastive import ContrastiveModel
 
 
 class InfoNCE(Term):
@@ -29,7 +25,7 @@ class InfoNCE(Term):
     adds = ("accuracy",)
     cfg: InfoNCEConfig
 
-    def __init__(self, cfg: InfoNCEConfig, model: ContrastiveModel) -> None:
+    def __init__(self, cfg: InfoNCEConfig, model: Host) -> None:
         super().__init__(cfg, model)
         if cfg.weight < 0:
             raise UserError(f"model.terms.info_nce.weight must be >= 0, got {cfg.weight}")
@@ -38,7 +34,7 @@ class InfoNCE(Term):
                             "the row's own current latent)")
         self.trains_latent = cfg.weight > 0
 
-    def check(self, parts: list[Term], model: ContrastiveModel) -> None:
+    def check(self, parts: list[Term], model: Host) -> None:
         """Weight 0 leaves the latent untrained: only as the control of a term that trains
         something else (a change head), with no term that trains the latent."""
         others = [p for p in parts if p is not self]

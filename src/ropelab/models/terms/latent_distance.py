@@ -4,14 +4,11 @@ learned."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from torch import Tensor
 
-if TYPE_CHECKING:
-    from ropelab.models.contrastive import ContrastiveModel
+from ropelab.models.terms.base import Host
 
 
-def latent_distance(model: ContrastiveModel, latent: Tensor, goal: Tensor) -> Tensor:
+def latent_distance(model: Host, latent: Tensor, goal: Tensor) -> Tensor:
     """Latents (B, D) against a goal (1, D) or (B, D) -> (B,) float32."""
     return (model.cost_features(latent) - model.cost_features(goal)).pow(2).sum(-1)

@@ -6,17 +6,13 @@ next frame from the forward model's prediction (docs/training.md, "The metric he
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor, nn
 
 from ropelab.config.terms import MetricConfig
-from ropelab.models.terms.base import Encoded, Step, Term, weight_of
+from ropelab.models.terms.base import Encoded, Host, Step, Term, weight_of
 from ropelab.utils.errors import UserError
-
-if TYPE_CHECKING:
-    from ropelab.models.contrastive import ContrastiveModel
 
 METRIC_EPS = 1e-3  # log(d + eps), so identical frames (d = 0) stay finite
 METRIC_MODES = ("pairs", "descriptor")
@@ -29,7 +25,7 @@ class Metric(Term):
     trains_latent = True
     cfg: MetricConfig
 
-    def __init__(self, cfg: MetricConfig, model: ContrastiveModel) -> None:
+    def __init__(self, cfg: MetricConfig, model: Host) -> None:
         super().__init__(cfg, model)
         self.weight = weight_of(cfg, "metric")
         if cfg.head < 0:

@@ -4,16 +4,12 @@ their distance, so in a shaped metric the prediction's own error is what it pays
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
 
 from torch import Tensor
 
 from ropelab.config.terms import PredictionConfig
-from ropelab.models.terms.base import Step, Term, weight_of
+from ropelab.models.terms.base import Host, Step, Term, weight_of
 
-
-if TYPE_CHECKING:
-    from ropelab.models.contrastive import ContrastiveModel
 
 
 class Prediction(Term):
@@ -23,7 +19,7 @@ class Prediction(Term):
     trains_latent = True
     cfg: PredictionConfig
 
-    def __init__(self, cfg: PredictionConfig, model: ContrastiveModel) -> None:
+    def __init__(self, cfg: PredictionConfig, model: Host) -> None:
         super().__init__(cfg, model)
         self.weight = weight_of(cfg, "prediction")
 

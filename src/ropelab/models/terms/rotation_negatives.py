@@ -3,18 +3,14 @@ as hard negatives of every row, for "which way" (docs/training.md, "Rotation neg
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor
 
 from ropelab.config.terms import RotationNegativesConfig
-from ropelab.models.terms.base import Term
+from ropelab.models.terms.base import Host, Term
 from ropelab.utils.errors import UserError
-
-if TYPE_CHECKING:
-    from ropelab.models.contrastive import ContrastiveModel
 
 ROTATION_DEG = (20.0, 160.0)  # |angle| of a rotation negative: never near 0 or 180 degrees,
 # where a straight rope would look like itself
@@ -26,7 +22,7 @@ class RotationNegatives(Term):
     needs = ("next_obs",)
     cfg: RotationNegativesConfig
 
-    def __init__(self, cfg: RotationNegativesConfig, model: ContrastiveModel) -> None:
+    def __init__(self, cfg: RotationNegativesConfig, model: Host) -> None:
         super().__init__(cfg, model)
         if cfg.count <= 0:
             raise UserError(f"model.terms.rotation_negatives.count must be > 0, got "
