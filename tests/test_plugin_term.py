@@ -26,9 +26,9 @@ def _ropelab(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory) -> dict:
-    """The plugin installed into a temporary site directory, a smoke data set, and a run of
-    ours trained with InfoNCE and the plugin's term."""
+def trained(tmp_path_factory, tiny_dataset) -> dict:
+    """The plugin installed into a temporary site directory, and a run of ours trained on the
+    tiny data set with InfoNCE and the plugin's term."""
     root = tmp_path_factory.mktemp("term")
     source, site = root / PLUGIN.name, root / "site"
     shutil.copytree(PLUGIN, source)  # setuptools builds in the source tree: keep tests/ clean
@@ -37,9 +37,7 @@ def trained(tmp_path_factory) -> dict:
                    check=True, capture_output=True, timeout=300)
     path = os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")]))
     env = {**os.environ, "PYTHONPATH": path}
-    data, run = root / "data", root / "run"
-    r = _ropelab(env, "collect", "--config", "smoke", "--out", str(data), "--workers", "1")
-    assert r.returncode == 0, r.stderr[-4000:]
+    data, run = tiny_dataset, root / "run"
     r = _ropelab(env, "train", "--config", "smoke", "--data", str(data), "--out", str(run),
                  "--set", TERMS)
     assert r.returncode == 0, r.stderr[-4000:]

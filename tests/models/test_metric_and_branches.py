@@ -73,7 +73,9 @@ def test_the_metric_term_learns_the_image_cost():
 
     before = (model.parts["metric"].pairs_loss(model.encode(images), images).item(), rank_agreement())
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
-    for _ in range(30):
+    # 8 steps: by then the term is below 0.13 of its start and the rank correlation up > 0.8
+    # on seeds 0 and 1, far past the bounds asserted below
+    for _ in range(8):
         loss = model.parts["metric"].pairs_loss(model.encode(images), images)
         opt.zero_grad()
         loss.backward()

@@ -10,7 +10,7 @@ from study_helpers import smoke_study
 # The levers of the planning profile on the smoke budget: every trained row's latent oracle,
 # an image-cost oracle, a row on same-state branches and one on planner-collected data.
 LEVERS = ["study.methods=[cfm]", "study.controllers=[noop,oracle,oracle_sw]", "study.dr=false",
-          "eval.goals=[90,random]", "eval.workers=1", "data.workers=1", "eval.episodes=2",
+          "eval.goals=[90,random]", "eval.workers=1", "data.workers=1",
           "study.latent_oracle=true",
           'study.variants={"cfm br": [model.method=cfm, data.trajectories=3, data.branches=2,'
           ' model.branch_negatives=true], "cfm dagger": [model.method=cfm,'

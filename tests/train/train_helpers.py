@@ -22,7 +22,7 @@ from ropelab.models.registry import register
 
 def quick_config(method: str = "cfm", **train: object) -> Config:
     """cfm-sized runs that take a second or two per epoch on one CPU thread."""
-    fields = {"epochs": 2, "batch_size": 20, "warmup_steps": 2, "max_steps_per_epoch": 2,
+    fields = {"epochs": 2, "batch_size": 10, "warmup_steps": 2, "max_steps_per_epoch": 2,
               "precision": "auto", "figure_every": 1, **train}
     return Config(model=default_method_config(method), train=TrainConfig(**fields))
 
