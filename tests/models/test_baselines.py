@@ -5,8 +5,8 @@ precision the trainer picks on this CPU (`precision: auto`: bf16 autocast where 
 native bf16, fp32 elsewhere), then the trained model is checked through the planner's
 interface: distances, state-dict round trip, and the figure hook.
 
-Why not always bf16: without native bf16 (an AVX2-only CPU) PyTorch emulates it, and these 60
-steps took 16 minutes there (2026-12-18, AMD EPYC), where the trainer itself would run fp32.
+Why not always bf16: without native bf16 (an AVX2-only CPU) PyTorch emulates it, and the 60 steps these
+tests then took 16 minutes there (2026-12-18, AMD EPYC), where the trainer itself would run fp32.
 """
 
 from __future__ import annotations
@@ -21,7 +21,10 @@ from ropelab.models.registry import build_method
 from ropelab.utils.device import autocast, resolve_precision
 
 BASELINES = ("visual_forward", "autoencoder", "planet")
-TRAIN_STEPS = 20
+# Adam steps on the fixed batch: by 10 the loss of visual_forward and autoencoder is below
+# 0.41 of its start (the test asks < 0.8); PlaNet's falls later and not monotonically (0.9 at
+# 10 steps, 0.71 at 20), so it keeps 20
+TRAIN_STEPS = {"visual_forward": 10, "autoencoder": 10, "planet": 20}
 LR = 1e-3  # paper / CFM learning rate
 TRANSITIONS = 8  # batch size of the transition methods
 WINDOWS, WINDOW_LENGTH = 4, 3  # PlaNet: 4 windows of 3 actions (4 frames)
@@ -65,7 +68,7 @@ def trained(request, tiny_dataset):
     cpu = torch.device("cpu")
     dtype = resolve_precision("auto", cpu)  # the trainer's choice here
     losses = []
-    for _ in range(TRAIN_STEPS):
+    for _ in range(TRAIN_STEPS[name]):
         with autocast(cpu, dtype):
             loss, metrics = model.loss(batch)
         assert loss.dtype == torch.float32 and loss.ndim == 0
