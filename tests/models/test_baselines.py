@@ -5,8 +5,9 @@ precision the trainer picks on this CPU (`precision: auto`: bf16 autocast where 
 native bf16, fp32 elsewhere), then the trained model is checked through the planner's
 interface: distances, state-dict round trip, and the figure hook.
 
-Why not always bf16: without native bf16 (an AVX2-only CPU) PyTorch emulates it, and the 60 steps these
-tests then took 16 minutes there (2026-12-18, AMD EPYC), where the trainer itself would run fp32.
+Why not always bf16: without native bf16 (an AVX2-only CPU) PyTorch emulates it, and the 60
+steps these tests then took lasted 16 minutes there (2026-12-18, AMD EPYC), where the trainer
+itself would run fp32.
 """
 
 from __future__ import annotations
