@@ -17,7 +17,8 @@ from dataclasses import dataclass, field, replace
 from ropelab.config import methods  # noqa: F401  (registers the built-in methods' settings)
 from ropelab.config.base import (DEFAULT_METHOD, MethodConfig, builtin_method_names,
                                  default_method_config, key_neutral)
-from ropelab.task import FIGURE5_GOAL, PAPER_GOALS, ROPE_RGB_THRESHOLD, expand_goals
+from ropelab.task import (FIGURE5_GOAL, GOAL_SETS, PAPER_GOALS, ROPE_RGB_THRESHOLD,
+                          expand_goals)
 from ropelab.utils.errors import UserError
 
 
@@ -214,6 +215,10 @@ def _default_model() -> MethodConfig:
     return default_method_config(DEFAULT_METHOD)
 
 
+STUDY_CONDITIONS = ("nodr", "dr", "hard")  # study.conditions: the randomization of each
+NAMED_GOALS = "named"  # study.goal_sets: the profile's own eval.goals
+
+
 @dataclass
 class StudyConfig:
     """What `ropelab reproduce` runs: which methods, controllers and tables."""
@@ -252,6 +257,31 @@ class StudyConfig:
     # are the data set's confirm split, one start per episode
     confirm_rows: tuple[str, ...] = key_neutral(())
     confirm_seed: int = key_neutral(1)  # eval.seed of the confirmation draw (selection: eval.seed)
+    # The benchmark's axes (docs/evaluation.md, "The benchmark"). Conditions: each collects a
+    # data set, trains every row on it and evaluates under it: nodr, dr (Table 2) and hard
+    # (randomization.level hard, picks on the rope's segmentation); () = nodr, and dr when `dr`.
+    conditions: tuple[str, ...] = key_neutral(())
+    # Goal sets every row of every condition is also evaluated toward, each on an episode list
+    # of its own in results/CONDITION-SET/: `named` is the profile's eval.goals, any other a
+    # goal set's name (task.GOAL_SETS, e.g. shapes); () = named only
+    goal_sets: tuple[str, ...] = key_neutral(())
+
+    def __post_init__(self) -> None:
+        bad = [c for c in self.conditions if c not in STUDY_CONDITIONS]
+        if bad:
+            raise UserError(f"study.conditions {bad}: use some of {', '.join(STUDY_CONDITIONS)}")
+        bad = [g for g in self.goal_sets if g != NAMED_GOALS and g not in GOAL_SETS]
+        if bad:
+            raise UserError(f"study.goal_sets {bad}: use {NAMED_GOALS} (the profile's "
+                            f"eval.goals) or a goal set: {', '.join(GOAL_SETS)}")
+
+    def study_conditions(self) -> tuple[str, ...]:
+        """The conditions the study runs, in this order: `conditions`, or from `dr`."""
+        return self.conditions or (("nodr", "dr") if self.dr else ("nodr",))
+
+    def study_goal_sets(self) -> tuple[str, ...]:
+        """The goal sets every condition is evaluated toward, `named` first."""
+        return tuple(dict.fromkeys((NAMED_GOALS, *self.goal_sets)))
 
     def method_seeds(self, method: str) -> tuple[int, ...]:
         """The training seeds `method` runs with in the study."""

@@ -3,8 +3,9 @@
 Writes into `out`:
 - `episodes.json`: the episode list that was run (a copy when `--episodes-file` was given),
 - `results.json`: config, who ran (method + run path, or controller), the episode digest, DR
-  facts (episodes under DR? model trained with DR? test split collected with DR?), per-goal
-  summaries and every episode's record (errors after actions 0..A, actions, IoU, XOR),
+  facts (episodes under DR? at which randomization level? model trained with DR? test split
+  collected with DR?), per-goal summaries and every episode's record (errors after actions
+  0..A, actions, IoU, XOR),
 - `episodes.csv` (one row per episode: the final geom error, IoU, XOR, seconds, the error
   after every action, the final chamfer distance and success at each `EvalConfig` threshold),
   `summary.csv` (per goal: n, mean, s.e., 95% CI of the final geom error, mean IoU and XOR,
@@ -44,6 +45,7 @@ from ropelab.eval.shape import chamfer_distance, succeeded, success_column
 from ropelab.eval.tables import markdown_table
 from ropelab.plan.controllers import CONTROLLERS
 from ropelab.sim.draw import save_png, strip
+from ropelab.sim.randomize import segmented_picks
 from ropelab.task import goal_order
 from ropelab.train.checkpoint import load_checkpoint, resolve
 from ropelab.train.rundir import check_run_simulator
@@ -188,10 +190,21 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
     return out
 
 
+def episodes_level(eset: EpisodeSet) -> str:
+    """The randomization level the episodes ran under (RANDOMIZATION_LEVELS): hard where
+    their DR draws are the hard visuals' (picks then come from the rope's segmentation,
+    sim.randomize), dr for any other draw, else none."""
+    draws = [e.dr for e in eset.episodes if e.dr is not None]
+    if any(segmented_picks(d) for d in draws):
+        return "hard"
+    return "dr" if draws else "none"
+
+
 def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[str, Any]],
                    summary: dict[str, dict[str, Any]], label: str, run: Path | None,
                    controller: str | None, facts: dict[str, Any]) -> None:
     episodes_dr = any(e.dr is not None for e in eset.episodes)
+    level = episodes_level(eset)
     frames_dir, examples_dir = out / "frames", out / "examples"
     by_id = {e.id: e for e in eset.episodes}
     for r in records:
@@ -211,7 +224,7 @@ def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[
         "train_seed": facts["train_seed"], "method_config": facts["method_config"],
         "episodes_digest": eset.digest, "episodes_file": str((out / "episodes.json").resolve()),
         "dr": {"episodes_under_dr": episodes_dr, "model_trained_with_dr": facts["trained_with_dr"],
-               "test_split_dr": eset.meta.get("test_split_dr")},
+               "test_split_dr": eset.meta.get("test_split_dr"), "episodes_level": level},
         "config": {"plan": to_dict(cfg.plan), "eval": to_dict(cfg.eval),
                    "sim": to_dict(eset.sim)},
         "episodes_meta": eset.meta,  # how the list was drawn (its eval config wins)

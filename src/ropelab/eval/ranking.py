@@ -8,10 +8,12 @@ that, without planning episodes (docs/evaluation.md, "Action ranking"):
    trajectories at steps 1 <= t <= T - 2 (no evaluation episode starts at t = 0 or aims at a
    final frame t = T), each with a goal that is, alternately, far (a frame 1..T-1 of another
    test trajectory) or near (the frame two drags later in the same trajectory, where a
-   planner must resolve small differences). K candidates per state from the planner's own sampler, each simulated once in
-   the true simulator: next frames, link positions, true geom error to the goal. Cached (one
-   .npz per data set and settings), so every run of a study shares the simulations, as the
-   oracle's records are shared.
+   planner must resolve small differences). K candidates per state from the planner's own
+   sampler and pick rule (under the hard visuals on the rope's segmentation, as planning
+   picks: `RopeWorld.pick_mask`), each simulated once in the true simulator: next frames,
+   link positions, true geom error to the goal. Cached (one .npz per data set and
+   settings), so every run of a study shares the simulations, as the oracle's records are
+   shared.
 2. Per model (`rank_model`): its planning score for each candidate, once with its own
    prediction (`predict_shared` from the encoded state) and once with the encoded true next
    frames (true dynamics, the model's cost): the second separates the cost from the dynamics.
@@ -106,7 +108,7 @@ def _draw(test: Any, states: int, seed: int) -> list[tuple[int, int, int, int, i
 
 
 def _simulate(dataset: Dataset, states: int, candidates: int, seed: int) -> RankingSet:
-    from ropelab.plan.samplers import sample_candidates
+    from ropelab.plan.samplers import picks_on, sample_candidates
     from ropelab.sim.world import RopeWorld
 
     test = dataset.split(held_out_split(dataset.manifest))
@@ -119,7 +121,9 @@ def _simulate(dataset: Dataset, states: int, candidates: int, seed: int) -> Rank
             state = test.states(traj, t)[0]
             image = test.obs(traj, t)[0]
             goal_links = test.links(goal_traj, goal_t)[0].astype(np.float64)
-            cand = sample_candidates(image, make_rng(seed, _STREAM, m), candidates)
+            world.set_state(state)
+            with picks_on(world.pick_mask(image.shape[0])):  # the planner's pick rule
+                cand = sample_candidates(image, make_rng(seed, _STREAM, m), candidates)
             frames, links = [], []
             for action in cand:
                 world.set_state(state)

@@ -102,7 +102,7 @@ class Calibration:
 
 
 def _calibrate_physics(sim: SimConfig) -> tuple[float, float, float]:
-    from ropelab.plan.samplers import sample_candidates
+    from ropelab.plan.samplers import picks_on, sample_candidates
     from ropelab.sim.world import RopeWorld
 
     rng = np.random.default_rng(0)
@@ -110,7 +110,8 @@ def _calibrate_physics(sim: SimConfig) -> tuple[float, float, float]:
     try:
         reset_s = median_seconds(lambda: world.reset(rng), repeat=2)
         image = world.render()
-        actions = iter(sample_candidates(image, rng, 16))
+        with picks_on(world.pick_mask()):  # the planners' pick rule (segmentation: hard)
+            actions = iter(sample_candidates(image, rng, 16))
         action_s = median_seconds(lambda: world.step(next(actions)), repeat=5)
         render_s = median_seconds(world.render, repeat=10)
     finally:
@@ -263,6 +264,9 @@ def _eval_s(stage: Stage, cal: Calibration) -> float:
                                          p.cem_elites))
         per_action = executed + cal.method_cost(stage.method)[1] * p.horizon * rounds
         oracle = False
+    applied = stage.cfg.randomization.applied(e.dr)
+    if applied is not None and applied.level == "hard":  # picks on a segmentation render
+        per_action += cal.render_s
     per_goal = min(e.oracle_episodes or e.episodes, e.episodes) if oracle else e.episodes
     n = len(e.goals) * per_goal
     return n * p.actions * per_action / _speedup(e.workers, cal.cores, n) + STAGE_OVERHEAD_S

@@ -5,13 +5,22 @@ Pure: it runs nothing and writes nothing. `Study.run` (study.run) executes its s
 so the layout of a study directory is defined here only:
 
 ```
-STUDY/data/{nodr,dr}-KEY/                      collect/CONDITION
+STUDY/data/{nodr,dr,hard}-KEY/                 collect/CONDITION
 STUDY/runs/METHOD[-seedN]-CONDITION-KEY/       train/LABEL/CONDITION[/seedN]
 STUDY/results/CONDITION/SLUG[-seedN]-KEY/      eval/LABEL/CONDITION[/seedN]
+STUDY/results/CONDITION-SET/SLUG[-seedN]-KEY/  eval/LABEL/CONDITION-SET[/seedN]
 STUDY/diagnostics/CONDITION/RUN/               diagnose/LABEL/CONDITION[/seedN]
-STUDY/results/CONDITION-confirm/episodes-KEY/  confirm/episodes/CONDITION
-STUDY/results/CONDITION-confirm/SLUG[-seedN]-KEY/  confirm/eval/LABEL/CONDITION[/seedN]
+STUDY/results/TABLE-confirm/episodes-KEY/      confirm/episodes/TABLE
+STUDY/results/TABLE-confirm/SLUG[-seedN]-KEY/  confirm/eval/LABEL/TABLE[/seedN]
 ```
+
+The conditions (`study.conditions`, else nodr and with `study.dr` dr) each collect a data set,
+train every row on it and evaluate under it; `hard` collects and evaluates at
+`randomization.level` hard. The goal sets (`study.goal_sets`): the profile's `eval.goals`
+(`named`) and each further set (e.g. `shapes`), toward which every row of a condition is
+evaluated again with the same runs, on an episode list of its own, in results/CONDITION-SET/.
+A TABLE is one condition x goal set: CONDITION for the named goals, else CONDITION-SET
+(`table_name`); every row and the oracles of a TABLE run the same episodes and candidates.
 
 The last two are the confirmation draw (`confirm_stages`, run by `ropelab reproduce
 --confirm`; docs/evaluation.md, "Selection and confirmation"): the selection's eval stages of
@@ -38,15 +47,18 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from ropelab.config import Config, apply_overrides, config_hash
+from ropelab.config.sections import NAMED_GOALS, RandomizationConfig
 from ropelab.data.identity import key_view
 from ropelab.data.sim_version import installed_mujoco
 from ropelab.plan.controllers import CONTROLLERS
+from ropelab.task import expand_goals
 from ropelab.utils.errors import UserError
 
 # plan settings that change the planner's cost, so that its latent oracle differs too
 COST_PLAN_KEYS = ("plan.anchor_cost=",)
 
 CONDITIONS = ("nodr", "dr")  # without and with domain randomization (Tables 1 and 2)
+HARD = "hard"  # the condition of the hard visuals (randomization.level hard)
 CONFIRM_SUFFIX = "-confirm"  # results/CONDITION-confirm/: the confirmation draw's results
 CONFIRM_ALWAYS = ("noop", "oracle")  # confirmed with any row: G is normalised by them
 
@@ -61,6 +73,12 @@ def scaling_label(method: str, transitions: int, full: int = 0) -> str:
     """The row label of `method` trained on `transitions` of the data set's `full`
     transitions (study.scaling): the method's own label for the whole data set."""
     return method if transitions == full else f"{method} n={transitions}"
+
+
+def table_name(condition: str, goal_set: str = NAMED_GOALS) -> str:
+    """The results directory (and stage-name part) of `condition`'s evaluations toward
+    `goal_set`: the condition itself for the profile's own goals, else CONDITION-SET."""
+    return condition if goal_set == NAMED_GOALS else f"{condition}-{goal_set}"
 
 
 def matched_oracle_label(candidates: int) -> str:
@@ -103,6 +121,12 @@ class Stage:
     data: str = ""  # the condition's data set path
     episodes: str = ""  # eval: the episode list it reuses ("" for the first, which writes it)
     reuses: str = ""  # train: an earlier stage that makes the same run (nothing to do)
+    goal_set: str = NAMED_GOALS  # eval, episodes: the goals it plans toward (study.goal_sets)
+
+    @property
+    def table(self) -> str:
+        """The results directory its evaluation belongs to (`table_name`)."""
+        return table_name(self.condition, self.goal_set)
 
 
 class StudyPlan:
@@ -116,7 +140,21 @@ class StudyPlan:
 
     @property
     def conditions(self) -> tuple[str, ...]:
-        return CONDITIONS if self.cfg.study.dr else CONDITIONS[:1]
+        return self.cfg.study.study_conditions()
+
+    @property
+    def goal_sets(self) -> tuple[str, ...]:
+        """`named` (the profile's eval.goals) first, then the study's other goal sets."""
+        return self.cfg.study.study_goal_sets()
+
+    def goals_of(self, goal_set: str) -> tuple[str, ...]:
+        """The goals of `goal_set`: the profile's eval.goals for `named`."""
+        return self.cfg.eval.goals if goal_set == NAMED_GOALS else expand_goals((goal_set,))
+
+    @property
+    def tables(self) -> list[tuple[str, str]]:
+        """(condition, goal set) of every results table, in plan order."""
+        return [(c, g) for c in self.conditions for g in self.goal_sets]
 
     @property
     def controllers(self) -> list[str]:
@@ -247,10 +285,18 @@ class StudyPlan:
         return matched if matched in self.matched_oracles() else "oracle"
 
     # ---- paths -------------------------------------------------------------------------
+    def condition_cfg(self, condition: str) -> Config:
+        """The study's config with `condition`'s randomization: `hard` raises
+        randomization.level to hard (nodr and dr keep the profile's, so their keys stay)."""
+        if condition != HARD:
+            return self.cfg
+        return dataclasses.replace(self.cfg, randomization=dataclasses.replace(
+            self.cfg.randomization, level=HARD))
+
     def data_cfg(self, condition: str) -> Config:
         """The config a condition's data set is collected with."""
-        return dataclasses.replace(self.cfg, data=dataclasses.replace(
-            self.cfg.data, dr=condition == "dr"))
+        cfg = self.condition_cfg(condition)
+        return dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, dr=condition == "dr"))
 
     def data_path(self, condition: str, cfg: Config | None = None) -> str:
         """Named by a hash of what decides its bytes (`identity.key_view`: not the worker
@@ -258,8 +304,8 @@ class StudyPlan:
         anew (and so retrains and re-evaluates: those keys include this name). `cfg`: a
         row's own data config (`row_data_cfg`), else the condition's."""
         cfg = cfg or self.data_cfg(condition)
-        key = config_hash(cfg.sim, key_view(cfg.data),
-                          cfg.randomization if cfg.data.dr else None, installed_mujoco())
+        key = config_hash(cfg.sim, key_view(cfg.data), randomized(cfg, cfg.data.dr),
+                          installed_mujoco())
         return f"data/{condition}-{key}"
 
     def row_data_cfg(self, row: Row, condition: str) -> Config | None:
@@ -296,21 +342,36 @@ class StudyPlan:
                  oracle_candidates: int = 0) -> Config:
         """The study's config under `condition`, planning with `plan_from`'s plan settings,
         the oracles searching `oracle_candidates` (default: the reference oracle's K)."""
-        return dataclasses.replace(self.cfg, plan=(plan_from or self.cfg).plan,
+        cfg = self.condition_cfg(condition)
+        return dataclasses.replace(cfg, plan=(plan_from or cfg).plan,
                                    eval=dataclasses.replace(
-                                       self.cfg.eval, dr=condition == "dr",
+                                       cfg.eval, dr=condition == "dr",
                                        oracle_candidates=oracle_candidates
                                        or self.oracle_candidates))
 
     def eval_path(self, label: str, condition: str, cfg: Config, who: str,
-                  seed: int = 0, oracle: bool = False) -> str:
+                  seed: int = 0, oracle: bool = False, goal_set: str = NAMED_GOALS) -> str:
         """`who`: the run's directory name or the controller. `eval.oracle_episodes` only
-        changes what a true-simulator search runs: out of the other keys."""
+        changes what a true-simulator search runs: out of the other keys. The condition's
+        data set name in the key stands for its randomization (`data_path`)."""
         eval_key = cfg.eval if oracle else dataclasses.replace(cfg.eval, oracle_episodes=0)
         data_name = self.data_path(condition).rsplit("/", 1)[1]
         key = config_hash(eval_key, cfg.plan, data_name, who)
         slug = label.replace(" ", "_")
-        return f"results/{condition}/{slug}{seed_suffix(seed, '-')}-{key}"
+        return f"results/{table_name(condition, goal_set)}/{slug}{seed_suffix(seed, '-')}-{key}"
+
+    def toward(self, s: Stage, goal_set: str, episodes: str) -> Stage:
+        """The named goals' eval stage `s` toward `goal_set` instead, with the same run or
+        controller and settings, on the goal set's episode list `episodes`."""
+        cfg = dataclasses.replace(s.cfg, eval=dataclasses.replace(
+            s.cfg.eval, goals=self.goals_of(goal_set)))
+        who = s.run.rsplit("/", 1)[1] if s.run else s.controller
+        oracle = bool(s.controller) and CONTROLLERS.get(s.controller).meta.get("oracle", False)
+        return dataclasses.replace(
+            s, name=f"eval/{s.label}/{table_name(s.condition, goal_set)}"
+                    f"{seed_suffix(s.seed, '/')}",
+            path=self.eval_path(s.label, s.condition, cfg, who, s.seed, oracle, goal_set),
+            cfg=cfg, episodes=episodes, goal_set=goal_set)
 
     # ---- stages ------------------------------------------------------------------------
     @cached_property
@@ -322,6 +383,7 @@ class StudyPlan:
         made: dict[str, str] = {}  # run path -> the train stage that makes it
         for condition in self.conditions:
             data = self.data_path(condition)
+            first = len(out)
             out.append(Stage(f"collect/{condition}", "collect", condition, data,
                              self.data_cfg(condition), data=data))
             episodes = ""
@@ -376,6 +438,12 @@ class StudyPlan:
                                          label=row.label, seed=seed, method=row.method,
                                          run=run, data=row_data, reuses=made.get(path, "")))
                         made.setdefault(path, out[-1].name)
+            named = [s for s in out[first:] if s.kind == "eval"]
+            for goal_set in self.goal_sets[1:]:  # the same evaluations toward other goals
+                own = ""  # the first (noop) draws the goal set's episode list
+                for s in named:
+                    out.append(self.toward(s, goal_set, own))
+                    own = own or f"{out[-1].path}/episodes.json"
         return out
 
     # ---- the confirmation draw ---------------------------------------------------------
@@ -399,23 +467,26 @@ class StudyPlan:
 
     @cached_property
     def confirm_stages(self) -> list[Stage]:
-        """The confirmation draw's stages, to run after `stages`: per condition its episode
-        list, then each confirmed eval stage again on it, with the same run (no training),
-        into results/CONDITION-confirm/ under its selection key rehashed with the seed."""
+        """The confirmation draw's stages, to run after `stages`: per table (condition x goal
+        set) its episode list, then each confirmed eval stage of that table again on it, with
+        the same run (no training), into results/TABLE-confirm/ under its selection key
+        rehashed with the seed."""
         keep = set(self.confirm_labels())
         out: list[Stage] = []
-        for condition in self.conditions:
+        for condition, goal_set in self.tables:
             data = self.data_path(condition)
             cfg = self.confirm_cfg(self.eval_cfg(condition))
+            cfg = dataclasses.replace(cfg, eval=dataclasses.replace(
+                cfg.eval, goals=self.goals_of(goal_set)))
             draw_key = config_hash(dataclasses.replace(cfg.eval, oracle_episodes=0),
-                                   cfg.randomization if cfg.eval.dr else None,
-                                   data.rsplit("/", 1)[1])
-            root = f"results/{condition}{CONFIRM_SUFFIX}"
+                                   randomized(cfg, cfg.eval.dr), data.rsplit("/", 1)[1])
+            table = table_name(condition, goal_set)
+            root = f"results/{table}{CONFIRM_SUFFIX}"
             episodes = f"{root}/episodes-{draw_key}"
-            out.append(Stage(f"confirm/episodes/{condition}", "episodes", condition, episodes,
-                             cfg, data=data))
+            out.append(Stage(f"confirm/episodes/{table}", "episodes", condition, episodes,
+                             cfg, data=data, goal_set=goal_set))
             for s in self.stages:
-                if s.kind != "eval" or s.condition != condition or s.label not in keep:
+                if s.kind != "eval" or s.table != table or s.label not in keep:
                     continue
                 prefix, key = s.path.rsplit("/", 1)[1].rsplit("-", 1)
                 path = f"{root}/{prefix}-{config_hash(key, self.cfg.study.confirm_seed)}"
@@ -423,3 +494,10 @@ class StudyPlan:
                                                cfg=self.confirm_cfg(s.cfg),
                                                episodes=f"{episodes}/episodes.json"))
         return out
+
+
+def randomized(cfg: Config, dr: bool) -> RandomizationConfig | None:
+    """`cfg.randomization` where a stage with the `dr` switch `dr` randomizes (its level or
+    `dr` above none: `RandomizationConfig.applied`), else None: what keys a data set or an
+    episode draw, so that the unrandomized ones keep the keys they had before levels."""
+    return cfg.randomization if cfg.randomization.applied(dr) else None

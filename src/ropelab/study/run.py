@@ -55,7 +55,7 @@ class Study:
         self.confirm = confirm
         if confirm:  # a bad study.confirm_rows or a too small confirm split fails here too
             self.plan.confirm_stages
-            _check_confirm_split(cfg)
+            _check_confirm_split(cfg, self.plan)
         self.out = Path(out)
         self.allow_sim_mismatch = allow_sim_mismatch
         self.records_path = self.out / "stages.json"
@@ -130,9 +130,11 @@ class Study:
         return self.out
 
 
-def _check_confirm_split(cfg: Config) -> None:
-    """UserError unless the data sets hold a start for every confirmation episode."""
-    goals, episodes = len(cfg.eval.goals), cfg.eval.episodes
+def _check_confirm_split(cfg: Config, plan: StudyPlan) -> None:
+    """UserError unless the data sets hold a start for every confirmation episode of the
+    largest goal set (each goal set draws its own list from the same split)."""
+    goals = max(len(plan.goals_of(g)) for g in plan.goal_sets)
+    episodes = cfg.eval.episodes
     if cfg.data.confirm_trajectories < goals * episodes:
         raise UserError(f"--confirm gives each of {goals} goals x {episodes} episodes a start "
                         f"of its own: set data.confirm_trajectories >= {goals * episodes} "
