@@ -265,6 +265,9 @@ class StudyConfig:
     # of its own in results/CONDITION-SET/: `named` is the profile's eval.goals, any other a
     # goal set's name (task.GOAL_SETS, e.g. shapes); () = named only
     goal_sets: tuple[str, ...] = key_neutral(())
+    # the rows and controllers evaluated toward the goal sets beyond `named` (() = all; noop
+    # and the oracles always, for G), so a study with many rows can keep them to its headline
+    goal_set_rows: tuple[str, ...] = key_neutral(())
 
     def __post_init__(self) -> None:
         bad = [c for c in self.conditions if c not in STUDY_CONDITIONS]

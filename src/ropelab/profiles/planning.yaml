@@ -14,7 +14,8 @@
 # number of states, 200 x 10 random drags) and on planner-collected data (half the
 # trajectories driven by `ours change anchored`'s planner, the same total); and visual_forward
 # planning its predicted images with the sw cost instead of the pixel error.
-# Every row runs the same 30 episodes per goal (the oracles the first 15). Resumable:
+# Every row runs the same 30 episodes per goal (the oracles the first 15); the headline rows
+# also toward the shapes (study.goal_sets). Resumable:
 #   ropelab reproduce --profile planning --out study-planning
 models:                 # as quick's (not trained here)
   planet:
@@ -40,6 +41,11 @@ eval:
   oracle_episodes: 15
 study:
   dr: false
+  # the shapes condition: the headline rows (with noop and the oracles) again toward the
+  # shape goals (task.GOAL_SETS), on 30 episodes per shape of their own, in results/nodr-shapes/;
+  # their confirmation draw takes the 150 confirm starts as 12 per shape
+  goal_sets: [named, shapes]
+  goal_set_rows: ["ours", "cfm", "visual_forward", "ours change anchored", "oracle_sw"]
   methods: ["ours", "cfm", "visual_forward"]
   controllers: ["random", "noop", "oracle", "oracle_sw", "oracle_blur4", "oracle_pixel",
                 "oracle_xor"]

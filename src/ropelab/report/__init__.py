@@ -1,4 +1,5 @@
-"""The study report: Tables 1-3 beside the paper, paired differences, Figure 5, curves, timings.
+"""The study report: Tables 1-3 beside the paper, paired differences, Figure 5, the
+benchmark's tables (other conditions and goal sets, the confirmation draw), curves, timings.
 
 Built from a study directory's saved files alone (stages.json, config.yaml, results/*/*/
 results.json, diagnostics, the runs' curves, the data sets), with the row and directory names
@@ -14,7 +15,7 @@ from pathlib import Path
 
 from ropelab.config import load_config
 from ropelab.data.layout import MANIFEST
-from ropelab.report import sections
+from ropelab.report import benchmark, sections
 from ropelab.report.html import markdown_to_html
 from ropelab.report.loaders import episode_starts, final_errors, load_rows
 from ropelab.report.paper import TABLES, methods_in_paper
@@ -121,6 +122,8 @@ def write_report(study: Path) -> Path:
     parts = header_section(cfg, plan.oracle_candidates)
     for name in TABLES:
         parts += table_section(study, name, figures, plan, cfg)
+    parts += (benchmark.table_sections(study, plan) + benchmark.confirmation_section(study, plan)
+              + benchmark.benchmark_section(study, plan))
     parts += scaling_section(study, figures, plan)
     parts += curves_section(study, figures) + data_section(study, figures)
     parts += stages_section(study)

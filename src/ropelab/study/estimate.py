@@ -300,13 +300,17 @@ PRICES = {"collect": lambda stage, cal: _collect_s(stage.cfg, cal), "train": _tr
           "eval": _eval_s}
 
 
-def estimate(plan: StudyPlan, cal: Calibration) -> dict[str, float]:
-    """Seconds per stage of the study plan (the keys of stages.json) on the calibrated machine;
-    a train stage that reuses an earlier run costs nothing and is left out."""
+def estimate(plan: StudyPlan, cal: Calibration, confirm: bool = False) -> dict[str, float]:
+    """Seconds per stage of the study plan (the keys of stages.json) on the calibrated machine,
+    with `confirm` the confirmation draw's too; a train stage that reuses an earlier run
+    costs nothing and is left out."""
     stages: dict[str, float] = {}
     ranked: set[str] = set()  # conditions whose ranking simulations are priced already
-    for stage in plan.stages:
+    for stage in plan.stages + (plan.confirm_stages if confirm else []):
         if stage.reuses:
+            continue
+        if stage.kind == "episodes":  # a confirmation list: a goal render per episode
+            stages[stage.name] = STAGE_OVERHEAD_S
             continue
         if stage.kind == "diagnose":
             seconds = _diagnose_s(stage, cal, simulate=stage.condition not in ranked)
@@ -318,12 +322,13 @@ def estimate(plan: StudyPlan, cal: Calibration) -> dict[str, float]:
 
 
 def describe(stages: dict[str, float], done: set[str] = frozenset()) -> str:
-    """One line: the total still to run and its split into collect / train / eval."""
+    """One line: the total still to run and its split into collect / train / eval (and the
+    confirmation draw's stages)."""
     todo = {k: v for k, v in stages.items() if k not in done}
     if not todo:
         return f"nothing left to run (all {len(stages)} stages done)"
     parts = {kind: sum(v for k, v in todo.items() if k.startswith(kind))
-             for kind in ("collect", "train", "eval")}
+             for kind in ("collect", "train", "eval", "confirm")}
     total = sum(todo.values())
     split = ", ".join(f"{k} {v / 60:.1f}" for k, v in parts.items() if v)
     skipped = (f"; {len(stages) - len(todo)} stage(s) already done"

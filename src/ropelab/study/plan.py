@@ -438,7 +438,9 @@ class StudyPlan:
                                          label=row.label, seed=seed, method=row.method,
                                          run=run, data=row_data, reuses=made.get(path, "")))
                         made.setdefault(path, out[-1].name)
-            named = [s for s in out[first:] if s.kind == "eval"]
+            keep = self.goal_set_labels()
+            named = [s for s in out[first:] if s.kind == "eval" and (keep is None
+                                                                    or s.label in keep)]
             for goal_set in self.goal_sets[1:]:  # the same evaluations toward other goals
                 own = ""  # the first (noop) draws the goal set's episode list
                 for s in named:
@@ -446,18 +448,37 @@ class StudyPlan:
                     own = own or f"{out[-1].path}/episodes.json"
         return out
 
+    def goal_set_labels(self) -> set[str] | None:
+        """The rows and controllers evaluated toward the goal sets beyond `named`:
+        `study.goal_set_rows` with noop and the oracles that normalise G (None: all)."""
+        asked = self.cfg.study.goal_set_rows
+        if not asked:
+            return None
+        references = set(CONFIRM_ALWAYS) | set(self.matched_oracles())
+        return set(asked) | references
+
     # ---- the confirmation draw ---------------------------------------------------------
+    def confirm_episodes(self, goal_set: str) -> int:
+        """Episodes per goal of `goal_set`'s confirmation draw: `eval.episodes`, for a goal
+        set beyond `named` at most as many as give each episode a start of its own from
+        the confirm split (`data.confirm_trajectories`), so that the split, part of the data
+        sets' keys, is sized for the named goals alone."""
+        episodes = self.cfg.eval.episodes
+        if goal_set == NAMED_GOALS:
+            return episodes
+        return min(episodes, self.cfg.data.confirm_trajectories // len(self.goals_of(goal_set)))
+
     def confirm_labels(self) -> list[str]:
         """The eval rows and controllers the confirmation draw reruns, in plan order:
-        `study.confirm_rows` (all when empty) and CONFIRM_ALWAYS; UserError for a name that
-        is not one of the study's."""
+        `study.confirm_rows` (all when empty), CONFIRM_ALWAYS and the matched oracles (both
+        normalise G); UserError for a name that is not one of the study's."""
         labels = list(dict.fromkeys(s.label for s in self.stages if s.kind == "eval"))
         asked = self.cfg.study.confirm_rows
         unknown = [label for label in asked if label not in labels]
         if unknown:
             raise UserError(f"study.confirm_rows: {unknown} not among this study's rows and "
                             f"controllers: {', '.join(labels)}")
-        keep = set(asked or labels) | set(CONFIRM_ALWAYS)
+        keep = set(asked or labels) | set(CONFIRM_ALWAYS) | set(self.matched_oracles())
         return [label for label in labels if label in keep]
 
     def confirm_cfg(self, cfg: Config) -> Config:
@@ -477,7 +498,8 @@ class StudyPlan:
             data = self.data_path(condition)
             cfg = self.confirm_cfg(self.eval_cfg(condition))
             cfg = dataclasses.replace(cfg, eval=dataclasses.replace(
-                cfg.eval, goals=self.goals_of(goal_set)))
+                cfg.eval, goals=self.goals_of(goal_set),
+                episodes=self.confirm_episodes(goal_set)))
             draw_key = config_hash(dataclasses.replace(cfg.eval, oracle_episodes=0),
                                    randomized(cfg, cfg.eval.dr), data.rsplit("/", 1)[1])
             table = table_name(condition, goal_set)
@@ -490,9 +512,11 @@ class StudyPlan:
                     continue
                 prefix, key = s.path.rsplit("/", 1)[1].rsplit("-", 1)
                 path = f"{root}/{prefix}-{config_hash(key, self.cfg.study.confirm_seed)}"
+                run_cfg = self.confirm_cfg(s.cfg)
+                run_cfg = dataclasses.replace(run_cfg, eval=dataclasses.replace(
+                    run_cfg.eval, episodes=cfg.eval.episodes))  # the list's count, as it runs
                 out.append(dataclasses.replace(s, name=f"confirm/{s.name}", path=path,
-                                               cfg=self.confirm_cfg(s.cfg),
-                                               episodes=f"{episodes}/episodes.json"))
+                                               cfg=run_cfg, episodes=f"{episodes}/episodes.json"))
         return out
 
 

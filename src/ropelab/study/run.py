@@ -132,14 +132,20 @@ class Study:
 
 def _check_confirm_split(cfg: Config, plan: StudyPlan) -> None:
     """UserError unless the data sets hold a start for every confirmation episode of the
-    largest goal set (each goal set draws its own list from the same split)."""
-    goals = max(len(plan.goals_of(g)) for g in plan.goal_sets)
-    episodes = cfg.eval.episodes
+    named goals, and one per goal of every other goal set (whose draw takes as many episodes
+    per goal as the split holds: `StudyPlan.confirm_episodes`)."""
+    goals, episodes = len(cfg.eval.goals), cfg.eval.episodes
     if cfg.data.confirm_trajectories < goals * episodes:
         raise UserError(f"--confirm gives each of {goals} goals x {episodes} episodes a start "
                         f"of its own: set data.confirm_trajectories >= {goals * episodes} "
                         f"(it is {cfg.data.confirm_trajectories}), e.g. --set "
                         f"data.confirm_trajectories={goals * episodes}")
+    for goal_set in plan.goal_sets[1:]:
+        if plan.confirm_episodes(goal_set) < 1:
+            n = len(plan.goals_of(goal_set))
+            raise UserError(f"--confirm toward the {n} goals of {goal_set!r} needs "
+                            f"data.confirm_trajectories >= {n} (it is "
+                            f"{cfg.data.confirm_trajectories})")
 
 
 def _draw_confirmation(cfg: Config, data: Path, out: Path) -> Path:
@@ -180,7 +186,7 @@ def print_estimate(study: Study) -> None:
                                             and _cuda_available()):
         return  # the calibration times CPU steps; on a GPU it would mislead
     cal = est.calibrate(study.cfg, methods=("ours", *est.unpriced_methods(study.plan)))
-    stages = est.estimate(study.plan, cal)
+    stages = est.estimate(study.plan, cal, confirm=study.confirm)
     log.info(f"estimate: {est.describe(stages, set(study.records))} on {machine_line()}")
 
 
