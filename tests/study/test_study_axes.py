@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from ropelab.data.readers import Dataset
+from ropelab.data.readers import open_dataset
 from ropelab.data.splits import held_out_split
 from ropelab.eval import ranking
 from ropelab.eval.stats import NestedSummary
@@ -128,7 +128,7 @@ def test_a_hard_study_runs_toward_the_shapes_and_reports_both_tables(hard_study)
 
 
 def test_ranking_under_hard_picks_on_the_segmentation(hard_study):
-    dataset = Dataset(next(hard_study.glob("data/hard-*")))
+    dataset = open_dataset(next(hard_study.glob("data/hard-*")))
     rs = ranking.ranking_set(dataset, 2, 6, seed=0)
     test = dataset.split(held_out_split(dataset.manifest))
     world = RopeWorld(dataset.sim)

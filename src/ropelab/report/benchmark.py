@@ -210,9 +210,11 @@ def benchmark_table(columns: list[str], selection: list[dict[str, Cell]],
 
 
 def benchmark_section(study: Path, plan: StudyPlan) -> list[str]:
-    """One table of the confirmed rows across every condition x goal set of a study with
-    more than one, and how much the selection draw flattered each."""
-    if len(plan.tables) < 2:
+    """One table of the confirmed rows across every condition x goal set of a study that
+    sets the benchmark's axes (study.conditions or study.goal_sets) and has more than one,
+    and how much the selection draw flattered each (the paper's studies keep their report)."""
+    study_cfg = plan.cfg.study
+    if len(plan.tables) < 2 or not (study_cfg.conditions or study_cfg.goal_sets):
         return []
     columns, selection, confirmation, levels = [], [], [], []
     for condition, goal_set in plan.tables:
