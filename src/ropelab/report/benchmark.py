@@ -242,8 +242,8 @@ def benchmark_section(study: Path, plan: StudyPlan) -> list[str]:
              f"Per condition and goal set ({'; '.join(levels)}): G pooled over the goals "
              "(mean ± 95% interval resampling training seeds, then start states as "
              f"clusters), the success rate below {strict:g} / {loose:g} mm per link, and the "
-             f"distinct start states behind them; from {draw}. Hard conditions: "
-             + PICK_ASSUMPTION + "\n", table]
+             f"distinct start states behind them; from {draw}. " + PICK_ASSUMPTION + "\n",
+             table]
     if notes:
         parts.append("Selection G − confirmation G (how much choosing on the selection "
                      "draw would have flattered each number): " + "; ".join(notes) + ".\n")
