@@ -25,7 +25,7 @@ from ropelab.eval.tables import format_nested
 from ropelab.report import sections
 from ropelab.report.loaders import episode_starts, final_errors, load_rows
 from ropelab.report.paper import TABLES, PaperTable
-from ropelab.study.plan import CONFIRM_SUFFIX, StudyPlan, table_name
+from ropelab.study.plan import CONFIRM_ALWAYS, CONFIRM_SUFFIX, StudyPlan, table_name
 
 CONDITION_WORDS = {"nodr": "clean", "dr": "DR", "hard": "hard"}  # column heads
 LEVEL_OF = {"nodr": "none", "dr": "dr", "hard": "hard"}  # randomization.level per condition
@@ -177,12 +177,12 @@ def confirmation_section(study: Path, plan: StudyPlan) -> list[str]:
 
 
 def benchmark_rows(tables: list[dict[str, Cell]], plan: StudyPlan) -> list[str]:
-    """The rows of the benchmark table: `study.confirm_rows` where set, else every row, in
+    """The rows of the benchmark table: `study.confirm_rows` where set, else every row, and
+    the ends of G (noop, the oracles: their success rates are the floor and the ceiling), in
     the order the tables first list them."""
     labels = list(dict.fromkeys(label for t in tables for label in t))
-    asked = plan.cfg.study.confirm_rows
-    return [label for label in labels if not asked or label in asked
-            or label in plan.matched_oracles()]
+    keep = set(plan.cfg.study.confirm_rows) | set(CONFIRM_ALWAYS) | set(plan.matched_oracles())
+    return [label for label in labels if not plan.cfg.study.confirm_rows or label in keep]
 
 
 def benchmark_table(columns: list[str], selection: list[dict[str, Cell]],
