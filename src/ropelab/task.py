@@ -267,11 +267,6 @@ SW_DIRECTIONS = 16  # sliced Wasserstein: projection directions pi k / P, k < P
 SW_QUANTILES = 32  # ... and quantile levels (j + 0.5) / Q per direction
 
 
-def _masks(images: np.ndarray) -> np.ndarray:
-    """float64 (K, H, W) rope masks of (K, H, W, 3) images."""
-    return rope_mask(images).astype(np.float64)
-
-
 def _pixel_uv(size: int) -> np.ndarray:
     """(size * size, 2) normalised (u, v) of the pixel centres, row-major (ropelab.sim)."""
     c = (2 * np.arange(size) + 1) / size - 1.0
@@ -283,48 +278,67 @@ def sliced_quantiles(images: np.ndarray, directions: int = SW_DIRECTIONS,
                      quantiles: int = SW_QUANTILES) -> np.ndarray:
     """(K, P Q) float64 descriptor φ with ||φ(a) − φ(b)||² = SW₂²(a, b), the sliced
     Wasserstein-2 distance between the rope-mask pixels of two images as uniform point sets:
-    per direction θ_k = π k / P, the Q quantiles (levels (j + ½) / Q, the empirical quantile
-    function) of the rope pixels' projections u cos θ + v sin θ (normalised image units),
-    divided by √(P Q). An image without rope pixels is the point mass at the centre (zeros).
-    A rope covers a few hundred pixels, so sorting them per image is cheap."""
-    images = np.asarray(images)
-    uv = _pixel_uv(images.shape[-2])
+    `sliced_mask_quantiles` of the images' threshold masks."""
+    return sliced_mask_quantiles(rope_mask(np.asarray(images)), directions, quantiles)
+
+
+def sliced_mask_quantiles(masks: np.ndarray, directions: int = SW_DIRECTIONS,
+                          quantiles: int = SW_QUANTILES) -> np.ndarray:
+    """`sliced_quantiles` of bool rope masks (K, H, W) themselves, whoever drew them (the
+    threshold, the simulator's segmentation, a learned segmenter): per direction
+    θ_k = π k / P, the Q quantiles (levels (j + ½) / Q, the empirical quantile function) of
+    the mask pixels' projections u cos θ + v sin θ (normalised image units), divided by
+    √(P Q). A mask without pixels is the point mass at the centre (zeros). A rope covers a
+    few hundred pixels, so sorting them per mask is cheap."""
+    masks = np.asarray(masks, dtype=bool)
+    uv = _pixel_uv(masks.shape[-1])
     theta = np.pi * np.arange(directions) / directions
     axes = np.stack([np.cos(theta), np.sin(theta)])  # (2, P)
     levels = (np.arange(quantiles) + 0.5) / quantiles
-    masks = rope_mask(images).reshape(len(images), -1)
-    phi = np.zeros((len(images), quantiles, directions))
-    for k, mask in enumerate(masks):
+    flat = masks.reshape(len(masks), -1)
+    phi = np.zeros((len(masks), quantiles, directions))
+    for k, mask in enumerate(flat):
         points = uv[mask]
         if len(points):
             projected = np.sort(points @ axes, axis=0)  # (n, P)
             phi[k] = projected[np.ceil(levels * len(points)).astype(int) - 1]
-    return phi.transpose(0, 2, 1).reshape(len(images), -1) / np.sqrt(directions * quantiles)
+    return phi.transpose(0, 2, 1).reshape(len(masks), -1) / np.sqrt(directions * quantiles)
 
 
 def blurred_masks(images: np.ndarray, sigma_px: float) -> np.ndarray:
     """(K, H W) rope masks blurred by a Gaussian of `sigma_px` (zero outside the image)."""
-    masks = _masks(np.asarray(images))
+    return blur_masks(rope_mask(np.asarray(images)), sigma_px)
+
+
+def blur_masks(masks: np.ndarray, sigma_px: float) -> np.ndarray:
+    """`blurred_masks` of bool rope masks (K, H, W) themselves."""
+    masks = np.asarray(masks, dtype=np.float64)
     i = np.arange(masks.shape[-1])
     g = np.exp(-(i[:, None] - i[None, :]) ** 2 / (2 * sigma_px ** 2))
     g /= np.sqrt(2 * np.pi) * sigma_px
     return (g @ masks @ g.T).reshape(len(masks), -1)
 
 
-def add_descriptor_cost(name: str, phi: Callable[[np.ndarray], np.ndarray]) -> None:
+def add_descriptor_cost(name: str, phi: Callable[[np.ndarray], np.ndarray],
+                        of_masks: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
     """Register the image cost ||φ(candidate) − φ(goal)||² of a per-image descriptor φ
     ((K, H, W, 3) uint8 -> (K, D)); the entry keeps φ as `descriptor` (a Euclidean cost, so a
-    latent distance can be trained to regress it: the metric term, config.terms)."""
+    latent distance can be trained to regress it: the metric term, config.terms) and, for a
+    cost that reads the image only through its rope mask, `mask_descriptor`: the same φ of
+    bool masks (K, H, W), so that φ can be computed on a mask from elsewhere than the
+    colour threshold (the stored segmentation, a learned segmenter)."""
     def cost(images: np.ndarray, goal_image: np.ndarray) -> np.ndarray:
         a, b = phi(np.asarray(images)), phi(np.asarray(goal_image)[None])
         return ((a - b) ** 2).sum(axis=1)
 
-    IMAGE_COSTS.add(name, descriptor=phi)(cost)
+    IMAGE_COSTS.add(name, descriptor=phi, mask_descriptor=of_masks)(cost)
 
 
-add_descriptor_cost("sw", sliced_quantiles)
-add_descriptor_cost("blur4", lambda images: blurred_masks(images, 4.0))
-add_descriptor_cost("blur8", lambda images: blurred_masks(images, 8.0))
+add_descriptor_cost("sw", sliced_quantiles, sliced_mask_quantiles)
+add_descriptor_cost("blur4", lambda images: blurred_masks(images, 4.0),
+                    lambda masks: blur_masks(masks, 4.0))
+add_descriptor_cost("blur8", lambda images: blurred_masks(images, 8.0),
+                    lambda masks: blur_masks(masks, 8.0))
 add_descriptor_cost("pixel", lambda images: images.reshape(len(images), -1).astype(np.float64))
 IMAGE_COSTS.add("xor", descriptor=None)(  # not Euclidean: no descriptor
     lambda images, goal: (rope_mask(np.asarray(images)) != rope_mask(goal)[None])

@@ -121,6 +121,9 @@ class DataConfig:
     # train and test bytes are those of a collection without them
     val_trajectories: int = key_neutral(0)  # validation split: checkpoint choice, screens; 0 = test
     confirm_trajectories: int = key_neutral(0)  # starts of the confirmation draw, one per episode
+    # the simulator's rope segmentation of every frame, stored as masks.npy (privileged: for
+    # training a perception part, never seen by a planner; docs/data-format.md)
+    masks: bool = key_neutral(False)
 
 
 DEFAULT_METHOD = "ours"  # the paper's method

@@ -132,6 +132,17 @@ class RotationNegativesConfig(TermConfig):
         return {"rotation_negatives": self.count}
 
 
+@TERMS.add("segmenter", part="ropelab.models.terms.segmenter:Segmenter")
+@dataclass
+class SegmenterConfig(TermConfig):
+    """A small U-Net from the frame to the rope's mask, trained on the stored masks
+    (data.masks: privileged); the model's descriptor of a frame is then that of its mask."""
+
+    weight: float = 1.0  # the term's weight (> 0)
+    width: int = 16  # channels of the first level (doubled at each of the two below it)
+    pos_weight: float = 2.0  # BCE weight of rope pixels, a few hundred of the 4096 a frame
+
+
 def _changed(values: dict[str, tuple[Any, Any]]) -> dict[str, Any]:
     """{flag: value} for the (value, old default) pairs whose value is not the default."""
     return {k: v for k, (v, default) in values.items() if v != default}

@@ -52,8 +52,8 @@ import numpy as np
 from ropelab.config import Config, DataConfig, RandomizationConfig, SimConfig, from_dict
 from ropelab.data.identity import check_config_match, collection_config, config_id
 from ropelab.data.layout import (DTYPES, FORMAT, MANIFEST, PLANNER_POLICY, SHARD_META,
-                                 branch_count, planner_driven, read_manifest, shard_name,
-                                 write_manifest)
+                                 branch_count, pack_masks, planner_driven, read_manifest,
+                                 shard_name, write_manifest)
 from ropelab.data.shards import check_shard, make_temp_shard, remove_temp_shards, write_shard
 from ropelab.data.sim_version import check_simulator, simulator_record
 from ropelab.data.splits import CONFIRM, SPLIT_STREAMS, VAL
@@ -184,7 +184,7 @@ def simulate_branches(world: Any, state: np.ndarray, actions: np.ndarray, size: 
 
 def collect_shard(world: Any, sim: SimConfig, length: int, n: int, seed: int,
                   progress: Any = None, branches: int = 1, branch_small: float = 0.5,
-                  policy: Policy | None = None
+                  policy: Policy | None = None, masks: bool = False
                   ) -> tuple[dict[str, np.ndarray], list | None, list[int], list | None]:
     """The arrays, DR list, trajectory seeds and goals (a policy's, else None) of one shard
     (pure in `seed`).
@@ -192,7 +192,8 @@ def collect_shard(world: Any, sim: SimConfig, length: int, n: int, seed: int,
     progress: a callable told `length` after each trajectory (the progress bar), or None.
     branches: B, drags simulated from each o_t (t < T): a_t and B - 1 counterfactual ones
     (layout.BRANCH_ARRAYS). policy: who chooses a_t (None: random sampling); with one the
-    arrays include layout.PLANNER_ARRAYS.
+    arrays include layout.PLANNER_ARRAYS. masks: also store each frame's rope segmentation
+    (layout.MASK_ARRAYS; a render of its own, which draws no random number).
     """
     from ropelab.sim.actions import picks_on, sample_actions
 
@@ -220,6 +221,8 @@ def collect_shard(world: Any, sim: SimConfig, length: int, n: int, seed: int,
             if states is None:
                 states = np.empty((n, length + 1, state.size), np.float64)
             states[j, t] = state
+            if masks:
+                _put(extra, "masks", (n, length + 1), j, pack_masks(world.rope_pixels(H)), t)
             mask = world.pick_mask(H) if t < length else None  # hard: the segmentation
             if t < length:
                 if policy is None:
@@ -282,7 +285,7 @@ def produce_shard(world: Any, cfg_dict: dict[str, Any], root: Path, task: tuple[
     try:
         arrays, dr, seeds, goals = collect_shard(
             world, sim, data.length, n, seed, progress, data.branches, data.branch_small,
-            get_policy() if driven else None)
+            get_policy() if driven else None, data.masks)
         entry = {"name": name, "index": index, "seed": seed, "trajectories": n,
                  "trajectory_seeds": seeds, "config_id": config_id(cfg_dict),
                  "state_size": int(arrays["states"].shape[-1])}
@@ -341,6 +344,9 @@ def _validate(cfg: Config) -> None:
             raise UserError(f"data.{name} must be >= 0, got {getattr(data, name)}")
     if data.branches < 1:
         raise UserError(f"data.branches must be >= 1 (1: no branches), got {data.branches}")
+    if data.masks and data.branches > 1:
+        raise UserError("data.masks stores the masks of the trajectories' frames, not of "
+                        "same-state branches: collect with data.branches 1 or data.masks false")
     for name in ("branch_small", "planner_epsilon"):
         if not 0.0 <= getattr(data, name) <= 1.0:
             raise UserError(f"data.{name} is a share, in [0, 1]; got {getattr(data, name)}")

@@ -6,6 +6,9 @@ calls it with a whole batch of indices when the dataset defines it, and `collate
 passes the dict through. A batch is therefore one numpy fancy index per shard memory map
 instead of `batch_size` small reads and a stack (c-swm's StateTransitionsDataset maps a flat
 index to (episode, step) the same way). Observations stay uint8; models convert in `encode`.
+A data set collected with `data.masks` adds the simulator's rope masks of the frames, bool,
+aligned with them (`mask` with `obs`, `next_mask` with `next_obs`): privileged labels that
+only training reads.
 
     loader = DataLoader(TransitionDataset(root, "train"), batch_size=128, shuffle=True,
                         collate_fn=collate_batched)
@@ -71,7 +74,8 @@ class _View(Dataset):
 
 
 class TransitionDataset(_View):
-    """Transitions of a split: item = {obs, action, next_obs}.
+    """Transitions of a split: item = {obs, action, next_obs} (and mask, next_mask: bool
+    (64, 64) with data.masks).
 
     obs, next_obs: uint8 (64, 64, 3); action: float32 (4,). Index i is step i % T of
     trajectory i // T.
@@ -85,15 +89,22 @@ class TransitionDataset(_View):
     def __getitems__(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
         """A batch: obs, next_obs uint8 (B, 64, 64, 3); action float32 (B, 4)."""
         traj, t = self._locate(indices)
-        frames = self.arrays.obs(traj, np.stack([t, t + 1], axis=1))  # (B, 2, H, W, 3)
-        return {"obs": torch.from_numpy(np.ascontiguousarray(frames[:, 0])),
-                "action": torch.from_numpy(self.arrays.actions(traj, t)),
-                "next_obs": torch.from_numpy(np.ascontiguousarray(frames[:, 1]))}
+        steps = np.stack([t, t + 1], axis=1)
+        frames = self.arrays.obs(traj, steps)  # (B, 2, H, W, 3)
+        batch = {"obs": torch.from_numpy(np.ascontiguousarray(frames[:, 0])),
+                 "action": torch.from_numpy(self.arrays.actions(traj, t)),
+                 "next_obs": torch.from_numpy(np.ascontiguousarray(frames[:, 1]))}
+        if self.arrays.has_masks:
+            masks = self.arrays.masks(traj, steps)  # (B, 2, H, W)
+            batch["mask"] = torch.from_numpy(np.ascontiguousarray(masks[:, 0]))
+            batch["next_mask"] = torch.from_numpy(np.ascontiguousarray(masks[:, 1]))
+        return batch
 
 
 class SequenceDataset(_View):
     """Windows of `length` consecutive actions: item = {obs (L+1, 64, 64, 3) uint8,
-    action (L, 4) float32}; `length == T` gives whole trajectories (one window each)."""
+    action (L, 4) float32} (and mask (L+1, 64, 64) bool with data.masks); `length == T`
+    gives whole trajectories (one window each)."""
 
     def __init__(self, root: str | Path, split: str = "train", length: int = 10,
                  image_size: int = OBS_SIZE, trajectories: int = 0):
@@ -108,8 +119,11 @@ class SequenceDataset(_View):
         """A batch: obs uint8 (B, L+1, 64, 64, 3); action float32 (B, L, 4)."""
         traj, start = self._locate(indices)
         steps = start[:, None] + np.arange(self.length + 1)  # (B, L+1)
-        return {"obs": torch.from_numpy(self.arrays.obs(traj, steps)),
-                "action": torch.from_numpy(self.arrays.actions(traj, steps[:, :-1]))}
+        batch = {"obs": torch.from_numpy(self.arrays.obs(traj, steps)),
+                 "action": torch.from_numpy(self.arrays.actions(traj, steps[:, :-1]))}
+        if self.arrays.has_masks:
+            batch["mask"] = torch.from_numpy(self.arrays.masks(traj, steps))
+        return batch
 
 
 class BranchDataset(_View):

@@ -27,6 +27,14 @@ branch_links.npy    (n, T, B-1, 25, 2)   float32  link x, y in metres after each
 branch_states.npy   (n, T, B-1, S)       float64  physics state after each
 ```
 
+With `data.masks` every shard also holds the simulator's segmentation of the rope in each
+frame (`RopeWorld.rope_pixels`: the pixels where the camera sees a rope geom), bit-packed
+along the image rows (`np.packbits(mask, axis=-1)`, big-endian bit order; `unpack_masks`):
+
+```
+masks.npy           (n, T+1, H, ceil(W/8)) uint8  rope masks of o_0..o_T, 8 pixels a byte
+```
+
 A planner-driven shard (the last `data.planner_trajectories` of the train split) also holds
 the goal each trajectory was driven toward and who chose each drag:
 
@@ -62,6 +70,8 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ropelab.config import DataConfig
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_user_json, write_json
@@ -70,6 +80,7 @@ FORMAT = "ropelab-rope-v1"
 MANIFEST = "manifest.json"
 SPLITS = ("train", "test")  # split index = position (the `s` in child_seed(seed, s, i))
 ARRAYS = ("obs", "actions", "links", "states")  # one .npy file each per shard
+MASK_ARRAYS = ("masks",)  # with data.masks: the rope segmentation of every frame
 BRANCH_ARRAYS = ("branch_obs", "branch_actions", "branch_links", "branch_states")  # B > 1
 PLANNER_ARRAYS = ("goal_obs", "goal_links", "goal_states", "planned")  # planner-driven shards
 SHARD_META = "shard.json"
@@ -78,7 +89,7 @@ GOALS_FILE = "goals.json"  # planner-driven shards: each trajectory's goal kind 
 DTYPES = {"obs": "uint8", "actions": "float32", "links": "float32", "states": "float64",
           "branch_obs": "uint8", "branch_actions": "float32", "branch_links": "float32",
           "branch_states": "float64", "goal_obs": "uint8", "goal_links": "float32",
-          "goal_states": "float64", "planned": "bool"}  # the dtype of each array
+          "goal_states": "float64", "planned": "bool", "masks": "uint8"}  # the dtype of each array
 PLANNER_POLICY = "planner"  # the `policy` of a planner-driven shard's entry
 
 
@@ -96,6 +107,21 @@ NEUTRAL_DATA_DEFAULTS = {f.name: f.default for f in dataclasses.fields(DataConfi
 def branch_count(data: dict[str, Any]) -> int:
     """B of a manifest's data config: drags per recorded state (1: no branch arrays)."""
     return int(data.get("branches", NEUTRAL_DATA_DEFAULTS["branches"]))
+
+
+def stores_masks(data: dict[str, Any]) -> bool:
+    """Whether a manifest's data config stores the rope masks (masks.npy)."""
+    return bool(data.get("masks", NEUTRAL_DATA_DEFAULTS["masks"]))
+
+
+def pack_masks(masks: np.ndarray) -> np.ndarray:
+    """bool masks (..., H, W) -> uint8 (..., H, ceil(W/8)), the layout of masks.npy."""
+    return np.packbits(np.asarray(masks, dtype=bool), axis=-1)
+
+
+def unpack_masks(packed: np.ndarray, width: int) -> np.ndarray:
+    """masks.npy's uint8 (..., H, ceil(W/8)) -> bool masks (..., H, `width`)."""
+    return np.unpackbits(packed, axis=-1, count=width).astype(bool)
 
 
 def planner_driven(data: dict[str, Any], split: str, index: int) -> bool:
@@ -122,6 +148,8 @@ def expected_shapes(manifest: dict[str, Any], n: int, planner: bool = False
                        "branch_links": (n, T, b, L, 2)})
         if S is not None:
             shapes["branch_states"] = (n, T, b, S)
+    if stores_masks(manifest["config"]["data"]):
+        shapes["masks"] = (n, T + 1, H, -(-H // 8))
     if planner:
         shapes.update({"goal_obs": (n, H, H, 3), "goal_links": (n, L, 2), "planned": (n, T)})
         if S is not None:
@@ -134,6 +162,8 @@ def shard_files(manifest: dict[str, Any], planner: bool = False) -> list[str]:
     arrays = [*ARRAYS]
     if branch_count(manifest["config"]["data"]) > 1:
         arrays += BRANCH_ARRAYS
+    if stores_masks(manifest["config"]["data"]):
+        arrays += MASK_ARRAYS
     if planner:
         arrays += PLANNER_ARRAYS
     return [*(f"{a}.npy" for a in arrays), DR_FILE, *([GOALS_FILE] if planner else [])]

@@ -15,7 +15,8 @@ import numpy as np
 
 from ropelab.config import RandomizationConfig, SimConfig, from_dict
 from ropelab.data.identity import randomized
-from ropelab.data.layout import DR_FILE, branch_count, read_manifest
+from ropelab.data.layout import (DR_FILE, branch_count, read_manifest, stores_masks,
+                                 unpack_masks)
 from ropelab.utils.errors import UserError
 from ropelab.utils.io import read_json
 
@@ -39,6 +40,7 @@ class SplitArrays:
         self.length = int(manifest["length"])
         self.image_size = int(manifest["image_size"])
         self.branches = branch_count(manifest["config"]["data"])  # B: 1 = no branch arrays
+        self.has_masks = stores_masks(manifest["config"]["data"])  # masks.npy (data.masks)
         self._maps: dict[str, list[np.ndarray]] | None = None
 
     def __getstate__(self) -> dict[str, Any]:
@@ -100,6 +102,14 @@ class SplitArrays:
     def states(self, traj: Any, t: Any = None) -> np.ndarray:
         """Physics states float64 (..., S)."""
         return self.gather("states", traj, t)
+
+    def masks(self, traj: Any, t: Any = None) -> np.ndarray:
+        """The simulator's rope masks bool (..., H, W) of the frames `obs` gives (a data set
+        collected with data.masks; UserError for one without)."""
+        if not self.has_masks:
+            raise UserError(f"{self.root} holds no rope masks; collect it with "
+                            "`--set data.masks=true`")
+        return unpack_masks(self.gather("masks", traj, t), self.image_size)
 
     def dr(self, traj: int) -> dict | None:
         """DR parameters of trajectory `traj` (None without DR)."""

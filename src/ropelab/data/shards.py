@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from ropelab.data.layout import (ARRAYS, BRANCH_ARRAYS, DR_FILE, GOALS_FILE, PLANNER_ARRAYS,
-                                 PLANNER_POLICY, SHARD_META, expected_shapes, planner_driven,
-                                 shard_files)
+from ropelab.data.layout import (ARRAYS, BRANCH_ARRAYS, DR_FILE, GOALS_FILE, MASK_ARRAYS,
+                                 PLANNER_ARRAYS, PLANNER_POLICY, SHARD_META, expected_shapes,
+                                 planner_driven, shard_files)
 from ropelab.utils.io import fsync_path, read_json, sha256_file, write_json
 
 TMP_PREFIX = "."  # temporary shard dirs are ".shard_00000.<random>.tmp"
@@ -42,14 +42,16 @@ def write_shard(tmp: Path, final: Path, arrays: dict[str, np.ndarray], dr: list 
                 entry: dict[str, Any], goals: list | None = None) -> dict[str, Any]:
     """Write a shard into `tmp`, verify it, fsync it and rename it onto `final`.
 
-    `arrays`: ARRAYS and any of BRANCH_ARRAYS and PLANNER_ARRAYS, written in that order;
+    `arrays`: ARRAYS and any of BRANCH_ARRAYS, MASK_ARRAYS and PLANNER_ARRAYS, written in
+    that order;
     `goals`: a planner-driven shard's goals.json list (None: no such file). `entry` is the
     shard's manifest entry without checksums; the returned entry has them. Verification
     re-opens every file and compares it with the array it came from, so a shard that
     reaches its final name is known to be complete and correct.
     """
     sha = {}
-    for name in [n for n in (*ARRAYS, *BRANCH_ARRAYS, *PLANNER_ARRAYS) if n in arrays]:
+    order = (*ARRAYS, *BRANCH_ARRAYS, *MASK_ARRAYS, *PLANNER_ARRAYS)
+    for name in [n for n in order if n in arrays]:
         path = tmp / f"{name}.npy"
         with open(path, "wb") as f:
             np.save(f, arrays[name], allow_pickle=False)
@@ -118,6 +120,8 @@ def check_shard(path: Path, entry: dict[str, Any], manifest: dict[str, Any]) -> 
                 if arr.shape != shape or arr.dtype != np.dtype(dtype):
                     problems.append(f"{file}: {arr.dtype}{list(arr.shape)}, "
                                     f"expected {dtype}{list(shape)}")
+            if fname == "masks.npy" and fname in shapes and arr.shape == shapes[fname][0]:
+                problems += _mask_padding(file, arr, manifest["image_size"])
             elif fname == "states.npy" and (arr.dtype != np.float64 or
                                             arr.shape[:2] != shapes["obs.npy"][0][:2]):
                 problems.append(f"{file}: {arr.dtype}{list(arr.shape)}, expected float64 "
@@ -125,3 +129,14 @@ def check_shard(path: Path, entry: dict[str, Any], manifest: dict[str, Any]) -> 
         if sha256_file(file) != entry.get("sha256", {}).get(fname):
             problems.append(f"{file}: checksum mismatch (corrupted or modified)")
     return problems
+
+
+def _mask_padding(file: Path, packed: np.ndarray, width: int) -> list[str]:
+    """A problem if packed masks set a bit past the image's last column (the padding of a
+    width that is not a multiple of 8, which `np.packbits` leaves zero)."""
+    if width % 8 == 0 or not packed.size:
+        return []
+    padding = 0xFF >> (width % 8)  # big-endian: the low bits of the last byte are past the row
+    if np.any(packed[..., -1] & padding):
+        return [f"{file}: mask bits set past column {width} (not a packed {width}-pixel mask)"]
+    return []

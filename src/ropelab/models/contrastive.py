@@ -74,6 +74,7 @@ class ContrastiveModel(WorldModel):
         if len(readers) > 1:
             raise UserError("model.terms: more than one part reads batches of its own")
         self._reader = readers[0] if readers else None
+        self._perceiver = next((p for p in parts if p.perceives), None)  # the segmenter
         self._needs = {k for p in parts for k in p.needs}
         # with no part training the latent (info_nce weight 0), the encoder and the dynamics
         # stay as initialised and the loss builds no graph for them
@@ -144,9 +145,12 @@ class ContrastiveModel(WorldModel):
 
     def head_targets(self, images: Tensor) -> Tensor:
         """The descriptor targets of uint8 frames (N, H, W, 3) (`terms.base.Descriptor`)
-        that the parts regress and the anchored cost carries."""
+        that the parts regress and the anchored cost carries: of the rope mask a perception
+        part (the segmenter) sees in them, else of their colour-threshold masks."""
         if self.descriptor is None:
             raise UserError("this model has no part that regresses an image cost")
+        if self._perceiver is not None:
+            return self.descriptor.mask_targets(self._perceiver.segment(images))
         return self.descriptor.targets(images)
 
     def predicted_change(self, latent: Tensor, action: Tensor, predicted: Tensor) -> Tensor:
@@ -206,8 +210,9 @@ class ContrastiveModel(WorldModel):
         for part, frames in extra:
             negatives.append(part.negatives(z[start:start + len(frames)], B))
             start += len(frames)
+        masks = torch.cat((batch["mask"], batch["next_mask"])) if "mask" in batch else None
         return Encoded(z[:B], z[B:2 * B], batch["action"], ids[:B], ids[B:], None,
-                       z[:2 * B], torch.cat((obs, next_obs)), negatives)
+                       z[:2 * B], torch.cat((obs, next_obs)), negatives, masks)
 
     def _encode_sequence(self, batch: dict[str, Tensor]) -> Encoded:
         """Each of the B (T+1) frames encoded once -> B T transitions; frame id b (T+1) + t."""
@@ -215,9 +220,10 @@ class ContrastiveModel(WorldModel):
         B, T1 = obs.shape[:2]
         z = self.encode(obs.flatten(0, 1)).view(B, T1, -1)
         ids = torch.arange(B * T1, device=z.device).view(B, T1)
+        masks = batch["mask"].flatten(0, 1) if "mask" in batch else None
         return Encoded(z[:, :-1].flatten(0, 1), z[:, 1:].flatten(0, 1), action.flatten(0, 1),
                        ids[:, :-1].flatten(), ids[:, 1:].flatten(), None, z.flatten(0, 1),
-                       obs.flatten(0, 1), [])
+                       obs.flatten(0, 1), [], masks)
 
 
 class OursModel(ContrastiveModel):

@@ -5,7 +5,13 @@ names of its own (so checkpoints name them as the part does), and takes part thr
 with no-op defaults: a loss term returns its weighted value and the metrics it adds from
 `loss`; a source of negatives adds frames to the model's encoder call (`extra_frames`) or
 reads its own batches (`data_kind`, `encode`); a head may be the planning cost's (`cost_head`)
-or predict the descriptor change the anchored cost adds (`predicts_change`).
+or predict the descriptor change the anchored cost adds (`predicts_change`); a perception part
+(`perceives`) sees the rope mask in a frame (`segment`), and the model's descriptor of a frame
+is then the image cost's descriptor of that mask.
+
+Privileged training: a batch from a data set collected with `data.masks` carries the
+simulator's rope masks of its frames (`Encoded.masks`), and every descriptor target is then
+computed on those true masks (`Step.targets`), never on the colour threshold.
 """
 
 from __future__ import annotations
@@ -57,6 +63,7 @@ class Encoded:
     z_frames: Tensor  # (N, D) every distinct frame encoded (the metric term's pairs)
     images: Tensor  # (N, H, W, 3) uint8, those frames
     negatives: list[tuple[Tensor, Tensor]]  # extra local candidates (C, D) and masks (R, C)
+    masks: Tensor | None = None  # (N, H, W) bool, the true rope masks of `images` (data.masks)
 
     def state_of_rows(self, per_state: Tensor) -> Tensor:
         """A per-state tensor (S, ...) repeated for each row (R, ...)."""
@@ -67,7 +74,8 @@ class Encoded:
 class Step:
     """What a loss term reads in one training step: the model, the encoded batch, the forward
     model's predictions of the rows' next latents, and the image cost's targets (computed on
-    the CPU once a step, by the first term that asks)."""
+    the CPU once a step, by the first term that asks): of the batch's true rope masks where
+    it has them (privileged training), else `model.head_targets` of its frames."""
 
     model: Host
     enc: Encoded
@@ -75,9 +83,13 @@ class Step:
     _targets: Tensor | None = field(default=None, repr=False)
 
     def targets(self) -> Tensor:
-        """`model.head_targets` of every encoded frame (N, D)."""
+        """The descriptor targets (N, D) of every encoded frame: of its true mask, or
+        `model.head_targets` of the frame."""
         if self._targets is None:
-            self._targets = self.model.head_targets(self.enc.images)
+            if self.enc.masks is not None and self.model.descriptor is not None:
+                self._targets = self.model.descriptor.mask_targets(self.enc.masks)
+            else:
+                self._targets = self.model.head_targets(self.enc.images)
         return self._targets
 
 
@@ -91,6 +103,7 @@ class Descriptor:
             raise UserError(f"image cost {cost!r} has no descriptor (it is not a Euclidean "
                             "image cost); use e.g. sw or blur4")
         self.cost, self._phi = cost, entry.descriptor
+        self._phi_masks = entry.meta.get("mask_descriptor")  # φ of bool masks, if it has one
         size = SimConfig().image_size
         self.length = self._phi(np.zeros((1, size, size, 3), np.uint8)).shape[1]  # D
 
@@ -100,10 +113,26 @@ class Descriptor:
         the images alone."""
         return torch.from_numpy(self._phi(images.cpu().numpy())).float().to(images.device)
 
+    @torch.no_grad()
+    def raw_of_masks(self, masks: Tensor) -> Tensor:
+        """φ of bool rope masks (N, H, W) instead of the frames' threshold masks, float32 on
+        their device; UserError for a cost that does not read the image through a mask."""
+        if self._phi_masks is None:
+            raise UserError(f"image cost {self.cost!r} is not computed from a rope mask, so "
+                            "neither true nor learned masks can stand in for it; use sw or "
+                            "blur4")
+        phi = self._phi_masks(masks.cpu().numpy().astype(bool))
+        return torch.from_numpy(phi).float().to(masks.device)
+
     def targets(self, images: Tensor) -> Tensor:
         """φ √D per entry (for sw the projections' quantiles in image units), so that the
         squared distance of two targets is the cost (sw: sliced Wasserstein)."""
         phi = self.raw(images)
+        return phi * math.sqrt(phi.shape[1])
+
+    def mask_targets(self, masks: Tensor) -> Tensor:
+        """`targets` computed on bool rope masks (N, H, W)."""
+        phi = self.raw_of_masks(masks)
         return phi * math.sqrt(phi.shape[1])
 
 
@@ -115,6 +144,7 @@ class Term:
     data_kind: ClassVar[str | None] = None  # batches it reads itself (then it has `encode`)
     trains_latent: bool = False  # its gradient reaches the encoder or the forward model
     predicts_change: bool = False  # `change` predicts the image cost's descriptor change
+    perceives: ClassVar[bool] = False  # `segment` gives the rope mask the descriptor reads
     image_cost: str | None = None  # the image cost whose descriptor it regresses
 
     def __init__(self, cfg: TermConfig, model: Host) -> None:
@@ -146,6 +176,10 @@ class Term:
     def change(self, latent: Tensor, action: Tensor, predicted: Tensor) -> Tensor:
         """The descriptor change (B, D) drags (B, 4) make from latents (B, z_dim), whose
         predicted next latents are `predicted`; float32 with autocast off."""
+        raise NotImplementedError
+
+    def segment(self, images: Tensor) -> Tensor:
+        """A perception part's rope mask, bool (N, H, W), of uint8 frames (N, H, W, 3)."""
         raise NotImplementedError
 
 

@@ -58,8 +58,10 @@ class Metric(Term):
 
     def loss(self, step: Step) -> tuple[Tensor, dict[str, Tensor]]:
         enc = step.enc
-        metric = (self.descriptor_loss(enc, step.z_pred, step.targets())
-                  if self.cfg.mode == "descriptor" else self.pairs_loss(enc.z_frames, enc.images))
+        if self.cfg.mode == "descriptor":
+            metric = self.descriptor_loss(enc, step.z_pred, step.targets())
+        else:
+            metric = self.pairs_loss(enc.z_frames, enc.images, enc.masks)
         return self.weight * metric, {"metric": metric}
 
     def descriptor_loss(self, enc: Encoded, z_pred: Tensor, target: Tensor) -> Tensor:
@@ -72,13 +74,15 @@ class Metric(Term):
         nexts = (features(z_pred) - target[enc.frame_next]).pow(2).mean()
         return frames + nexts
 
-    def pairs_loss(self, z: Tensor, images: Tensor) -> Tensor:
+    def pairs_loss(self, z: Tensor, images: Tensor, masks: Tensor | None = None) -> Tensor:
         """Mean over all pairs of the encoded frames of (log(d_z + ε) − log(s D + ε))²: the
         latent distance d_z = ||z_i − z_j||² (through the head, if any) regresses, up to the
         learned scale s, the image cost D = ||φ_i − φ_j||² of the descriptor, computed from
-        the images alone. In logs, because the planner's choices near the goal are among
-        small distances, which a plain squared error would neglect beside the far pairs."""
-        phi = self.model.descriptor.raw(images)
+        the images alone (or of their true `masks`, where the batch has them). In logs,
+        because the planner's choices near the goal are among small distances, which a plain
+        squared error would neglect beside the far pairs."""
+        descriptor = self.model.descriptor
+        phi = descriptor.raw(images) if masks is None else descriptor.raw_of_masks(masks)
         target = torch.cdist(phi, phi).pow(2)
         features = self.model.cost_features(z)
         d = torch.cdist(features, features).pow(2)
