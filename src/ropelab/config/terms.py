@@ -140,7 +140,16 @@ class SegmenterConfig(TermConfig):
 
     weight: float = 1.0  # the term's weight (> 0)
     width: int = 16  # channels of the first level (doubled at each of the two below it)
-    pos_weight: float = 2.0  # BCE weight of rope pixels, a few hundred of the 4096 a frame
+    # BCE weight of rope pixels (a few hundred of the 4096 a frame): about the table-to-rope
+    # ratio, so the net marks every likely rope pixel first and the Dice term then trims them
+    pos_weight: float = 10.0
+
+
+@TERMS.add("true_masks", part="ropelab.models.terms.true_masks:TrueMasks")
+@dataclass
+class TrueMasksConfig(TermConfig):
+    """The descriptor targets from the stored rope masks (data.masks), not the colour
+    threshold: privileged training of the metric and change terms, without a segmenter."""
 
 
 def _changed(values: dict[str, tuple[Any, Any]]) -> dict[str, Any]:

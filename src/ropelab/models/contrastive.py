@@ -76,6 +76,9 @@ class ContrastiveModel(WorldModel):
         self._reader = readers[0] if readers else None
         self._perceiver = next((p for p in parts if p.perceives), None)  # the segmenter
         self._needs = {k for p in parts for k in p.needs}
+        # the true rope masks reach the parts only where one asks for them (privileged
+        # training: the segmenter, true_masks); every other model trains as without them
+        self._masks = "mask" in self._needs
         # with no part training the latent (info_nce weight 0), the encoder and the dynamics
         # stay as initialised and the loss builds no graph for them
         self._trains_latent = any(p.trains_latent for p in parts)
@@ -210,7 +213,7 @@ class ContrastiveModel(WorldModel):
         for part, frames in extra:
             negatives.append(part.negatives(z[start:start + len(frames)], B))
             start += len(frames)
-        masks = torch.cat((batch["mask"], batch["next_mask"])) if "mask" in batch else None
+        masks = torch.cat((batch["mask"], batch["next_mask"])) if self._masks else None
         return Encoded(z[:B], z[B:2 * B], batch["action"], ids[:B], ids[B:], None,
                        z[:2 * B], torch.cat((obs, next_obs)), negatives, masks)
 
@@ -220,7 +223,7 @@ class ContrastiveModel(WorldModel):
         B, T1 = obs.shape[:2]
         z = self.encode(obs.flatten(0, 1)).view(B, T1, -1)
         ids = torch.arange(B * T1, device=z.device).view(B, T1)
-        masks = batch["mask"].flatten(0, 1) if "mask" in batch else None
+        masks = batch["mask"].flatten(0, 1) if self._masks else None
         return Encoded(z[:, :-1].flatten(0, 1), z[:, 1:].flatten(0, 1), action.flatten(0, 1),
                        ids[:, :-1].flatten(), ids[:, 1:].flatten(), None, z.flatten(0, 1),
                        obs.flatten(0, 1), [], masks)

@@ -9,9 +9,10 @@ or predict the descriptor change the anchored cost adds (`predicts_change`); a p
 (`perceives`) sees the rope mask in a frame (`segment`), and the model's descriptor of a frame
 is then the image cost's descriptor of that mask.
 
-Privileged training: a batch from a data set collected with `data.masks` carries the
-simulator's rope masks of its frames (`Encoded.masks`), and every descriptor target is then
-computed on those true masks (`Step.targets`), never on the colour threshold.
+Privileged training: where a part asks for the field `mask` (the segmenter, true_masks), the
+encoded batch carries the simulator's rope masks of its frames (`Encoded.masks`, from a data
+set collected with `data.masks`), and every descriptor target is then computed on those true
+masks (`Step.targets`), never on the colour threshold.
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ class Encoded:
     z_frames: Tensor  # (N, D) every distinct frame encoded (the metric term's pairs)
     images: Tensor  # (N, H, W, 3) uint8, those frames
     negatives: list[tuple[Tensor, Tensor]]  # extra local candidates (C, D) and masks (R, C)
-    masks: Tensor | None = None  # (N, H, W) bool, the true rope masks of `images` (data.masks)
+    masks: Tensor | None = None  # (N, H, W) bool: true masks of `images`, where a part asks
 
     def state_of_rows(self, per_state: Tensor) -> Tensor:
         """A per-state tensor (S, ...) repeated for each row (R, ...)."""
@@ -75,7 +76,7 @@ class Step:
     """What a loss term reads in one training step: the model, the encoded batch, the forward
     model's predictions of the rows' next latents, and the image cost's targets (computed on
     the CPU once a step, by the first term that asks): of the batch's true rope masks where
-    it has them (privileged training), else `model.head_targets` of its frames."""
+    the model reads them (privileged training), else `model.head_targets` of its frames."""
 
     model: Host
     enc: Encoded

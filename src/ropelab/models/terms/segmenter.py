@@ -101,9 +101,13 @@ class Segmenter(Term):
     def loss(self, step: Step) -> tuple[Tensor, dict[str, Tensor]]:
         enc = step.enc
         logits = self.logits(enc.images)
-        true = enc.masks
+        true = enc.masks.float()
         bce = functional.binary_cross_entropy_with_logits(
-            logits, true.float(), pos_weight=torch.tensor(self.cfg.pos_weight,
-                                                          device=logits.device))
-        return self.weight * bce, {"segmenter": bce.detach(),
-                                   "mask_iou": mask_iou(logits.detach() > 0, true)}
+            logits, true, pos_weight=torch.tensor(self.cfg.pos_weight, device=logits.device))
+        # soft Dice: the rope is a few percent of the pixels, and BCE alone first settles on
+        # "no rope anywhere"; the overlap term pays for every rope pixel found from the start
+        p = torch.sigmoid(logits)
+        dice = 1 - 2 * (p * true).sum() / (p.sum() + true.sum()).clamp_min(1.0)
+        loss = bce + dice
+        return self.weight * loss, {"segmenter": loss.detach(),
+                                    "mask_iou": mask_iou(logits.detach() > 0, enc.masks)}
