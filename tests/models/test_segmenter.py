@@ -127,3 +127,26 @@ def test_a_checkpoint_round_trips_with_weights_only(hard, tmp_path):
     images = TransitionDataset(hard).__getitems__([2])["obs"]
     torch.testing.assert_close(again.head_targets(images), model.head_targets(images),
                                rtol=0, atol=0)
+
+
+def test_the_preset_trains_by_name_and_plans_toward_a_hard_goal_image(hard, tmp_path, cli):
+    from PIL import Image
+
+    from ropelab.data.readers import open_dataset
+    from ropelab.train.checkpoint import load_model
+
+    run, out = tmp_path / "run", tmp_path / "plan"
+    code, _, err = cli("train", "--data", str(hard), "--out", str(run), "--method", "ours",
+                       "--epochs", "1", "--batch-size", "8", "--max-steps-per-epoch", "2",
+                       "--device", "cpu", "--set", "model.terms={info_nce: {}, segmenter: {},"
+                       " change: {weight: 1.0, head: 512}}")
+    assert code == 0, err
+    model = load_model(run)  # torch.load(weights_only=True)
+    assert "segmenter" in model.parts
+    goal = tmp_path / "goal.png"
+    Image.fromarray(open_dataset(hard).split("test").obs(1, 4)[0]).save(goal)
+    code, _, err = cli("plan", "--run", str(run), "--goal", str(goal), "--start", f"{hard}:0",
+                       "--out", str(out), "--actions", "2", "--candidates", "8",
+                       "--set", "plan.anchor_cost=true")
+    assert code == 0, err
+    assert (out / "strip.png").is_file() and (out / "plan.json").is_file()
