@@ -8,6 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
+import torch
 
 from ropelab.config import Config, DataConfig, RandomizationConfig
 from ropelab.data.collect import collect
@@ -67,13 +68,14 @@ def test_masks_leave_the_frames_as_they_were_and_are_the_worlds_segmentation(mas
 def test_views_hand_out_masks_aligned_with_the_frames(masked, tiny_dataset):
     arrays = open_dataset(masked).split("train")
     batch = TransitionDataset(masked).__getitems__([0, 7, 13])
-    assert batch["mask"].dtype.is_floating_point is False and batch["mask"].shape == (3, 64, 64)
+    assert batch["mask"].dtype == torch.bool and batch["mask"].shape == (3, 64, 64)
     traj, t = np.array([0, 1, 2]), np.array([0, 2, 3])
     np.testing.assert_array_equal(batch["mask"].numpy(), arrays.masks(traj, t))
     np.testing.assert_array_equal(batch["next_mask"].numpy(), arrays.masks(traj, t + 1))
     seq = SequenceDataset(masked, length=2).__getitems__([0, 5])
     assert seq["mask"].shape == (2, 3, 64, 64)
-    np.testing.assert_array_equal(seq["mask"][1].numpy(), arrays.masks([1], np.arange(1, 4)[None])[0])
+    window = arrays.masks([1], np.arange(1, 4)[None])[0]  # item 5: trajectory 1, steps 1..3
+    np.testing.assert_array_equal(seq["mask"][1].numpy(), window)
     assert "mask" not in TransitionDataset(tiny_dataset).__getitems__([0])
     with pytest.raises(UserError, match="data.masks"):
         open_dataset(tiny_dataset).split("train").masks(0)
@@ -125,3 +127,12 @@ def test_hard_masks_are_the_rope_where_the_threshold_is_not(tmp_path):
             np.testing.assert_array_equal(world.rope_pixels(64), true)
         finally:
             world.close()
+
+
+def test_verify_catches_bits_past_the_last_column_of_a_narrow_image(tmp_path):
+    from ropelab.data.shards import _mask_padding
+
+    packed = pack_masks(np.ones((2, 3, 61, 61), bool))
+    assert _mask_padding(tmp_path / "m.npy", packed, 61) == []
+    packed[1, 2, 7, -1] |= 1  # the lowest bit of a row's last byte: column 63 of 61
+    assert "past column 61" in _mask_padding(tmp_path / "m.npy", packed, 61)[0]
