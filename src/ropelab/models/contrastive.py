@@ -13,7 +13,9 @@ spikes, docs/training.md, "The contrastive start") are the model's own settings.
 Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = the latent distance
 (`terms.latent_distance`: squared L2, through a part's cost head if there is one).
 `anchored()` (plan.anchor_cost) plans with the image cost's exact descriptor of the observed
-frames plus the change a part predicts (`terms.anchored`).
+frames plus the change a part predicts (`terms.anchored`); with a perception part (the
+segmenter) that descriptor is of the rope mask the part sees (`head_targets`), and the true
+masks of a data set collected with `data.masks` reach the parts only where one asks for them.
 The loss is computed in float32 whatever the autocast: encoders end in a float32 linear layer,
 and the (tiny) forward model runs with autocast off.
 """
@@ -176,8 +178,10 @@ class ContrastiveModel(WorldModel):
         the metrics they add ({"accuracy": ...} for InfoNCE)."""
         missing = self._needs - batch.keys()
         if missing:
+            hint = " (the rope masks: collect with --set data.masks=true)" \
+                if "mask" in missing else ""
             raise UserError(f"model.terms need batch fields {sorted(missing)}, which "
-                            f"{self.data_kind} batches lack")
+                            f"{self.data_kind} batches lack{hint}")
         with torch.set_grad_enabled(torch.is_grad_enabled() and self._trains_latent):
             enc = self.read(batch)
             z_pred = self.predict(enc.state_of_rows(enc.z_t), enc.action)
