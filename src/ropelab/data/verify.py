@@ -1,11 +1,11 @@
 """`ropelab verify DIR`: check every shard against the manifest and name what is wrong.
 
 Checks, per split: the manifest parses and has the expected format; the collection finished;
-every planned shard is listed and present; each shard's files (the branch and planner files
-included where the config has them) exist with the shapes and dtypes the config implies,
-match their manifest checksums, and were made with the data set's config (`config_id`, also
-recorded in the shard's own shard.json) from its split's seed stream (data/splits.py); the
-counts add up; the splits are those the config collects (a val or confirm split where its
+every planned shard is listed and present; each shard's files (the branch, mask and planner
+files included where the config has them) exist with the shapes and dtypes the config implies
+(packed masks also with no bit past the image's last column), match their manifest
+checksums, and were made with the data set's config (`config_id`, also recorded in the
+shard's own shard.json) from its split's seed stream (data/splits.py); the counts add up; the splits are those the config collects (a val or confirm split where its
 `data.*_trajectories` is set, none elsewhere).
 """
 
