@@ -23,8 +23,8 @@ SEG = {"info_nce": {}, "segmenter": {"width": 8}, "change": {"weight": 1.0, "hea
 @pytest.fixture(scope="module")
 def hard(tmp_path_factory):
     """A real tiny hard-visuals data set with its rope masks (dark ropes, bright tables)."""
-    cfg = Config(data=DataConfig(trajectories=6, length=4, test_trajectories=2,
-                                 shard_trajectories=2, workers=1, seed=5, masks=True),
+    cfg = Config(data=DataConfig(trajectories=16, length=2, test_trajectories=4,
+                                 shard_trajectories=4, workers=1, seed=5, masks=True),
                  randomization=RandomizationConfig(level="hard"))
     return collect(cfg, tmp_path_factory.mktemp("hard") / "hard")
 
@@ -48,7 +48,7 @@ def test_the_segmenter_learns_the_rope_where_the_threshold_fails(hard):
     before = mask_iou(part.segment(images), masks).item()
     opt = torch.optim.Adam(part.net.parameters(), lr=3e-3)
     rng = np.random.default_rng(0)
-    for _ in range(40):
+    for _ in range(60):
         batch = train.__getitems__(rng.choice(len(train), 8, replace=False))
         enc = model.read(batch)
         loss, metrics = part.loss(Step(model, enc, None))
@@ -144,7 +144,7 @@ def test_the_preset_trains_by_name_and_plans_toward_a_hard_goal_image(hard, tmp_
     model = load_model(run)  # torch.load(weights_only=True)
     assert "segmenter" in model.parts
     goal = tmp_path / "goal.png"
-    Image.fromarray(open_dataset(hard).split("test").obs(1, 4)[0]).save(goal)
+    Image.fromarray(open_dataset(hard).split("test").obs(1, 2)[0]).save(goal)
     code, _, err = cli("plan", "--run", str(run), "--goal", str(goal), "--start", f"{hard}:0",
                        "--out", str(out), "--actions", "2", "--candidates", "8",
                        "--set", "plan.anchor_cost=true")
