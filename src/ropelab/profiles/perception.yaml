@@ -26,13 +26,12 @@ plan:
   candidates: 100
   actions: 20
 eval:
-  episodes: 10
-  oracle_candidates: 20
-  oracle_match: true
+  episodes: 10          # per goal, in each condition and goal set (benchmark.yaml's axes)
+  oracle_candidates: 0  # every oracle searches the rows' K = 100, as in the benchmark
+  oracle_episodes: 5    # the true-simulator searches on the first 5 per goal
 study:
-  dr: false
-  conditions: [nodr, hard]
-  goal_sets: [named, shapes]
+  conditions: [nodr, hard]   # clean and the hard visuals
+  goal_sets: [named, shapes] # the paper's goals and the shapes
   methods: ["ours", "cfm"]
   controllers: ["random", "noop", "oracle", "oracle_sw"]
   seeds: [0]
