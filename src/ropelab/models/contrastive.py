@@ -13,7 +13,9 @@ spikes, docs/training.md, "The contrastive start") are the model's own settings.
 Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = the latent distance
 (`terms.latent_distance`: squared L2, through a part's cost head if there is one).
 `anchored()` (plan.anchor_cost) plans with the image cost's exact descriptor of the observed
-frames plus the change a part predicts (`terms.anchored`).
+frames plus the change a part predicts (`terms.anchored`); with a perception part (the
+segmenter) that descriptor is of the rope mask the part sees (`head_targets`), and the true
+masks of a data set collected with `data.masks` reach the parts only where one asks for them.
 The loss is computed in float32 whatever the autocast: encoders end in a float32 linear layer,
 and the (tiny) forward model runs with autocast off.
 """
@@ -74,7 +76,11 @@ class ContrastiveModel(WorldModel):
         if len(readers) > 1:
             raise UserError("model.terms: more than one part reads batches of its own")
         self._reader = readers[0] if readers else None
+        self._perceiver = next((p for p in parts if p.perceives), None)  # the segmenter
         self._needs = {k for p in parts for k in p.needs}
+        # the true rope masks reach the parts only where one asks for them (privileged
+        # training: the segmenter, true_masks); every other model trains as without them
+        self._masks = "mask" in self._needs
         # with no part training the latent (info_nce weight 0), the encoder and the dynamics
         # stay as initialised and the loss builds no graph for them
         self._trains_latent = any(p.trains_latent for p in parts)
@@ -144,9 +150,12 @@ class ContrastiveModel(WorldModel):
 
     def head_targets(self, images: Tensor) -> Tensor:
         """The descriptor targets of uint8 frames (N, H, W, 3) (`terms.base.Descriptor`)
-        that the parts regress and the anchored cost carries."""
+        that the parts regress and the anchored cost carries: of the rope mask a perception
+        part (the segmenter) sees in them, else of their colour-threshold masks."""
         if self.descriptor is None:
             raise UserError("this model has no part that regresses an image cost")
+        if self._perceiver is not None:
+            return self.descriptor.mask_targets(self._perceiver.segment(images))
         return self.descriptor.targets(images)
 
     def predicted_change(self, latent: Tensor, action: Tensor, predicted: Tensor) -> Tensor:
@@ -169,8 +178,10 @@ class ContrastiveModel(WorldModel):
         the metrics they add ({"accuracy": ...} for InfoNCE)."""
         missing = self._needs - batch.keys()
         if missing:
+            hint = " (the rope masks: collect with --set data.masks=true)" \
+                if "mask" in missing else ""
             raise UserError(f"model.terms need batch fields {sorted(missing)}, which "
-                            f"{self.data_kind} batches lack")
+                            f"{self.data_kind} batches lack{hint}")
         with torch.set_grad_enabled(torch.is_grad_enabled() and self._trains_latent):
             enc = self.read(batch)
             z_pred = self.predict(enc.state_of_rows(enc.z_t), enc.action)
@@ -206,8 +217,9 @@ class ContrastiveModel(WorldModel):
         for part, frames in extra:
             negatives.append(part.negatives(z[start:start + len(frames)], B))
             start += len(frames)
+        masks = torch.cat((batch["mask"], batch["next_mask"])) if self._masks else None
         return Encoded(z[:B], z[B:2 * B], batch["action"], ids[:B], ids[B:], None,
-                       z[:2 * B], torch.cat((obs, next_obs)), negatives)
+                       z[:2 * B], torch.cat((obs, next_obs)), negatives, masks)
 
     def _encode_sequence(self, batch: dict[str, Tensor]) -> Encoded:
         """Each of the B (T+1) frames encoded once -> B T transitions; frame id b (T+1) + t."""
@@ -215,9 +227,10 @@ class ContrastiveModel(WorldModel):
         B, T1 = obs.shape[:2]
         z = self.encode(obs.flatten(0, 1)).view(B, T1, -1)
         ids = torch.arange(B * T1, device=z.device).view(B, T1)
+        masks = batch["mask"].flatten(0, 1) if self._masks else None
         return Encoded(z[:, :-1].flatten(0, 1), z[:, 1:].flatten(0, 1), action.flatten(0, 1),
                        ids[:, :-1].flatten(), ids[:, 1:].flatten(), None, z.flatten(0, 1),
-                       obs.flatten(0, 1), [])
+                       obs.flatten(0, 1), [], masks)
 
 
 class OursModel(ContrastiveModel):
