@@ -1,5 +1,7 @@
 """Config round trips, overrides and profile loading."""
 
+from pathlib import Path
+
 import pytest
 
 from ropelab.config import (Config, PlanetConfig, TrainConfig, apply_overrides, config_hash,
@@ -42,7 +44,16 @@ def test_unknown_field_in_file(tmp_path):
         load_config(tmp_path / "c.yaml")
 
 
-@pytest.mark.parametrize("name", ["smoke", "demo", "quick", "beyond", "scaling", "paper"])
+PROFILES = sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "src" / "ropelab"
+                                   / "profiles").glob("*.yaml"))
+
+
+def test_the_documented_profiles_are_there():
+    assert {"smoke", "demo", "quick", "beyond", "scaling", "paper", "planning", "benchmark",
+            "perception"} <= set(PROFILES)
+
+
+@pytest.mark.parametrize("name", PROFILES)
 def test_profiles_load(name):
     cfg = load_profile(name)
     assert cfg.data.trajectories > 0 and cfg.train.epochs > 0
