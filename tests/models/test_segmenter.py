@@ -50,7 +50,8 @@ def test_the_segmenter_learns_the_rope_where_the_threshold_fails(hard):
     rng = np.random.default_rng(0)
     for _ in range(60):
         batch = train.__getitems__(rng.choice(len(train), 8, replace=False))
-        enc = model.read(batch)
+        with torch.no_grad():  # the part reads the frames, not the latents: no encoder graph
+            enc = model.read(batch)
         loss, metrics = part.loss(Step(model, enc, None))
         opt.zero_grad()
         loss.backward()

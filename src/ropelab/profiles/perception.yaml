@@ -1,47 +1,54 @@
 # Beyond the paper: a planner that sees the rope where the colour threshold fails
-# (docs/training.md, "Perception parts: privileged training").
+# (docs/results.md, "A planner that sees the rope"; docs/training.md, "Perception parts").
 # Conditions: clean and the hard visuals (dark ropes, bright textured tables, shadows,
 # distractors); goals: the named ones and the shapes. Under hard, picks come from the
 # simulator's segmentation for every row and the oracle alike (docs/evaluation.md).
 # Rows, each labelled by what its training reads:
-#   threshold (no label): ours, cfm, and `ours change anchored`, the best planner of `planning`,
-#     whose descriptor is that of the colour-threshold mask;
+#   self-supervised (no label): ours and cfm (the paper's latent planners), `ours change
+#     anchored` (ours's run planned with the threshold descriptor plus its learned change:
+#     the best planner of `planning`), and `ours critic` (a goal critic trained by InfoNCE on
+#     frames k steps later, planned with its score: docs/training.md, "The goal critic");
 #   privileged training (the stored masks, data.masks, are read by training only; planning
 #     sees pixels): `ours seg change anchored`, the change head over the descriptor of a
-#     learned segmenter's mask, and `ours swd true masks`, a descriptor head on the latent
-#     that regresses φ of the true masks and is the planning cost itself.
-# Every data set stores the masks (the frames are those of a collection without them); a row
-# reads them only where a part asks. Smaller than `planning`: one seed, 400 trajectories.
-#   ropelab reproduce --profile perception --out study-perception
+#     learned segmenter's mask.
+# demo's budget (500 trajectories, 3 epochs, encode_once, K = 20), one seed, so that both
+# conditions, both goal sets and the confirmation draw fit a 2-core fp32 CPU in about an hour
+# (docs/benchmarks.md has the measured stage times). Resumable:
+#   ropelab reproduce --profile perception --out study-perception --confirm
 data:
-  trajectories: 400
+  trajectories: 500     # 5,000 transitions
   length: 10
-  test_trajectories: 40
-  val_trajectories: 40
+  test_trajectories: 50
+  val_trajectories: 50      # checkpoint choice and the screens read these, not the test split
+  confirm_trajectories: 72  # the confirmation draw: a start of its own for each of 12 x 6
   masks: true           # the simulator's rope masks beside the frames (privileged labels)
 train:
-  epochs: 5
+  epochs: 3
   batch_size: 128
 plan:
-  candidates: 100
+  candidates: 20        # K, matched by every oracle's (oracle_candidates)
   actions: 20
 eval:
-  episodes: 10          # per goal, in each condition and goal set (benchmark.yaml's axes)
-  oracle_candidates: 0  # every oracle searches the rows' K = 100, as in the benchmark
-  oracle_episodes: 5    # the true-simulator searches on the first 5 per goal
+  episodes: 6           # per goal: 30 named and 72 shape episodes per row and condition
+  oracle_candidates: 20 # the rows' K
+  oracle_episodes: 4    # the true-simulator searches on the first 4 per goal
+models:
+  ours:                 # ours's run carries a change head (detached latents, as in demo), so
+    encode_once: true   # `ours change anchored` plans with the same run
+    terms:
+      info_nce: {}
+      change: {weight: 1.0, head: 512}
+  cfm:
+    encode_once: true
 study:
   conditions: [nodr, hard]   # clean and the hard visuals
   goal_sets: [named, shapes] # the paper's goals and the shapes
   methods: ["ours", "cfm"]
-  controllers: ["random", "noop", "oracle", "oracle_sw"]
+  controllers: ["noop", "oracle", "oracle_sw"]
   seeds: [0]
   variants:             # model.terms: the parts beside InfoNCE (docs/training.md, "Parts")
-    ours change anchored: ["model.method=ours",
-                           "model.terms={info_nce: {}, change: {weight: 1.0, head: 512}}",
-                           "plan.anchor_cost=true"]
+    ours change anchored: ["model.method=ours", "plan.anchor_cost=true"]
     ours seg change anchored: ["model.method=ours", "model.terms={info_nce: {},
                                segmenter: {}, change: {weight: 1.0, head: 512}}",
                                "plan.anchor_cost=true"]
-    ours swd true masks: ["model.method=ours", "model.terms={info_nce: {},
-                          metric: {weight: 1.0, head: 128, mode: descriptor},
-                          change: {weight: 1.0}, true_masks: {}}"]
+  confirm_seed: 1       # --confirm: every row again, on episodes nothing was chosen on
