@@ -46,7 +46,8 @@ def test_every_output_is_written(evaluated):
     res = load_results(out)
     assert res["kind"] == "model" and res["method"] == "ours" and res["label"] == "ours"
     assert res["dr"] == {"episodes_under_dr": False, "model_trained_with_dr": False,
-                         "test_split_dr": False, "episodes_level": "none"}
+                         "test_split_dr": False, "episodes_level": "none",
+                         "model_trained_level": "none"}
     assert len(res["episodes"]) == 4
     assert all(len(e["errors"]) == ACTIONS + 1 for e in res["episodes"])
     assert np.load(out / "frames" / "90.npy").shape == (ACTIONS + 1, 64, 64, 3)

@@ -120,6 +120,8 @@ def test_a_hard_study_runs_toward_the_shapes_and_reports_both_tables(hard_study)
     assert {r["label"] for r in results} == {"noop", "oracle", "cfm"}
     for r in results:
         assert r["dr"]["episodes_level"] == "hard"
+        if r["kind"] == "model":  # trained on the hard condition's data set
+            assert r["dr"]["model_trained_level"] == "hard"
         assert {e["goal"] for e in r["episodes"]} == set(SHAPES)
     report = write_report(hard_study).read_text()
     assert "## Condition hard, shapes goals" in report

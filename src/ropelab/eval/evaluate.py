@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ropelab.config import Config, config_hash, to_dict
+from ropelab.config import Config, RandomizationConfig, config_hash, to_dict
 from ropelab.data.layout import MANIFEST
 from ropelab.data.sim_version import check_dataset_simulator
 from ropelab.eval.results import (RESULTS_FORMAT, error_curves, load_summary,
@@ -70,12 +70,12 @@ def _check_who(run: Path | None, controller: str | None) -> None:
 
 
 def run_facts(run: Path) -> dict[str, Any]:
-    """Method name and settings, training seed, and whether the run was trained on a DR data
-    set (None if unknown).
+    """Method name and settings, training seed, whether the run was trained on a DR data set
+    and at which randomization level (None if unknown).
 
-    The method and its settings come from the checkpoint, the seed from run.json; DR from the
-    manifest of the data set that run.json's `data_dir` names (`config.data.dr`), when that data
-    set is still readable.
+    The method and its settings come from the checkpoint, the seed from run.json; DR and the
+    randomization level from the manifest of the data set that run.json's `data_dir` names
+    (`config.data.dr`, `config.randomization.level`), when that data set is still readable.
     """
     path = resolve(run)
     ckpt = load_checkpoint(path)
@@ -85,11 +85,23 @@ def run_facts(run: Path) -> dict[str, Any]:
     run_info = read_json(run_json) if run_json.is_file() else {}
     data_dir = run_info.get("data_dir")
     manifest = Path(data_dir) / MANIFEST if data_dir else None
+    level = None
     if manifest is not None and manifest.is_file():
-        dr = bool(read_json(manifest)["config"]["data"]["dr"])
+        config = read_json(manifest)["config"]
+        dr = bool(config["data"]["dr"])
+        level = _trained_level(config, dr)
     return {"method": method, "checkpoint": path.stem, "trained_with_dr": dr,
+            "trained_level": level,
             "data_dir": data_dir, "train_seed": run_info.get("seeds", {}).get("train"),
             "method_config": ckpt.get("model_config")}
+
+
+def _trained_level(config: dict[str, Any], dr: bool) -> str:
+    """The randomization level a data set's manifest config was collected at (a manifest from
+    before `randomization.level` counts as `none`, as such a collection was)."""
+    level = config.get("randomization", {}).get("level", "none")
+    applied = RandomizationConfig(level=level).applied(dr)
+    return applied.level if applied is not None else "none"
 
 
 def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
@@ -224,7 +236,8 @@ def _write_outputs(out: Path, cfg: Config, eset: EpisodeSet, records: list[dict[
         "train_seed": facts["train_seed"], "method_config": facts["method_config"],
         "episodes_digest": eset.digest, "episodes_file": str((out / "episodes.json").resolve()),
         "dr": {"episodes_under_dr": episodes_dr, "model_trained_with_dr": facts["trained_with_dr"],
-               "test_split_dr": eset.meta.get("test_split_dr"), "episodes_level": level},
+               "test_split_dr": eset.meta.get("test_split_dr"), "episodes_level": level,
+               "model_trained_level": facts["trained_level"]},
         "config": {"plan": to_dict(cfg.plan), "eval": to_dict(cfg.eval),
                    "sim": to_dict(eset.sim)},
         "episodes_meta": eset.meta,  # how the list was drawn (its eval config wins)
