@@ -175,8 +175,8 @@ def evaluate(cfg: Config, data: Path, out: Path, run: Path | None = None,
     keep = {eps[0].id for eps in by_goal.values()}
 
     facts = run_facts(Path(run)) if run is not None else {
-        "method": None, "checkpoint": None, "trained_with_dr": None, "data_dir": None,
-        "train_seed": None, "method_config": None}
+        "method": None, "checkpoint": None, "trained_with_dr": None, "trained_level": None,
+        "data_dir": None, "train_seed": None, "method_config": None}
     label = label or controller or facts["method"]
     cfg = dataclasses.replace(cfg, eval=dataclasses.replace(
         cfg.eval, oracle_candidates=cfg.eval.oracle_k(cfg.plan.candidates)))
