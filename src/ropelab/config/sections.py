@@ -169,6 +169,10 @@ class PlanConfig:
     # the current frame plus the change the model predicts, against the goal frame's own
     # descriptor; only the change is learned
     anchor_cost: bool = key_neutral(False)
+    # a model with the part critic (model.terms.critic): a candidate's cost is the critic's
+    # -phi(z_t, a) . psi(z_goal), from the current frame and its own drag (docs/training.md,
+    # "The goal critic"); not with anchor_cost
+    critic_cost: bool = key_neutral(False)
 
 
 @dataclass

@@ -268,3 +268,20 @@ def _warn(flag: str, value: Any) -> None:
     spelled = f"{term}: {{}}" if field is None else f"{term}: {{{field}: {value!r}}}"
     log.warning("model.%s is deprecated and goes in the next release: write it as a part, "
                 "model.terms: {%s} (`ropelab train --help` lists the terms)", flag, spelled)
+
+
+@TERMS.add("critic", part="ropelab.models.terms.critic:Critic")
+@dataclass
+class CriticConfig(TermConfig):
+    """A goal critic phi(z_t, a_t) . psi(z_g) by InfoNCE on later frames (plan.critic_cost)."""
+
+    weight: float = 1.0  # the term's weight (> 0)
+    # the positive of row (o_t, a_t) is the frame k steps later, k in 1..(frames left in the
+    # window), P(k) proportional to discount^(k-1): the discounted future the score estimates
+    # (Eysenbach et al. 2022); 1.0 draws k uniformly
+    discount: float = 0.8
+    width: int = 256  # hidden width of the two MLP heads
+    dim: int = 64  # size of phi and psi, whose inner product is the score
+    # the share of the critic's gradient that reaches the encoder (0: the heads train on
+    # detached latents; 1: the encoder gets all of it)
+    encoder_grad: float = 1.0

@@ -112,5 +112,12 @@ class WorldModel(nn.Module):
                         "anchor (use ours or cfm with the part model.terms.change with a "
                         "head, or model.terms.metric in mode descriptor)")
 
+    def critic(self) -> WorldModel:
+        """This model planning with a learned goal critic's score (`plan.critic_cost`): a
+        model with one returns a model whose `distance` of a predicted candidate is that
+        score. Models without a critic cannot."""
+        raise UserError(f"plan.critic_cost: {type(self).__name__} has no goal critic (use ours "
+                        "or cfm with the part model.terms.critic and model.encode_once=true)")
+
     def on_step(self, step: int) -> None:
         """Called by the trainer after every optimizer step (e.g. for schedules inside a model)."""

@@ -13,7 +13,8 @@ spikes, docs/training.md, "The contrastive start") are the model's own settings.
 Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = the latent distance
 (`terms.latent_distance`: squared L2, through a part's cost head if there is one).
 `anchored()` (plan.anchor_cost) plans with the image cost's exact descriptor of the observed
-frames plus the change a part predicts (`terms.anchored`).
+frames plus the change a part predicts (`terms.anchored`); `critic()` (plan.critic_cost) with
+a goal critic's score (`terms.critic`).
 The loss is computed in float32 whatever the autocast: encoders end in a float32 linear layer,
 and the (tiny) forward model runs with autocast off.
 """
@@ -162,6 +163,15 @@ class ContrastiveModel(WorldModel):
         if self._changer is None:
             return super().anchored()  # the base class's error: nothing to anchor
         return AnchoredCost(self)
+
+    def critic(self) -> WorldModel:
+        """The model planning with its part's goal critic (`plan.critic_cost`; the part
+        `terms.critic`)."""
+        for part in self.parts.values():
+            cost = part.critic_cost(self)
+            if cost is not None:
+                return cost
+        return super().critic()  # the base class's error: no critic
 
     # ---- training ---------------------------------------------------------------------
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:

@@ -12,9 +12,10 @@ one batched call per step) and scored by the distance of the LAST predicted late
 first action of the best sequence is executed (receding horizon). With `plan.noop_candidate` the
 zero action competes too, scored by the current latent itself. With `plan.anchor_cost` the
 planner plans with `model.anchored()`: the current and goal frames enter the cost exactly, and
-only the change a drag makes is predicted. The search is a registered optimizer
-(plan.optimizers: "random" shooting, "cem", or a plugin's); at H = 1 it is always the paper's random
-shooting. Picks for later actions are drawn on the current rope mask.
+only the change a drag makes is predicted; with `plan.critic_cost` it plans with
+`model.critic()`, a goal critic's score of the current frame and each drag. The search is a
+registered optimizer (plan.optimizers: "random" shooting, "cem", or a plugin's); at H = 1 it is
+always the paper's random shooting. Picks for later actions are drawn on the current rope mask.
 """
 
 from __future__ import annotations
@@ -41,8 +42,13 @@ class MPCPlanner:
                             f"{', '.join(OPTIMIZERS.names())}")
         if plan.optimizer in OPTIMIZERS:  # its settings, checked at every horizon
             OPTIMIZERS.get(plan.optimizer).validate(plan)
+        if plan.anchor_cost and plan.critic_cost:
+            raise UserError("plan.anchor_cost and plan.critic_cost are two planning costs: "
+                            "set one of them")
         if plan.anchor_cost:  # the cost anchored at the observed frames (PlanConfig)
             model = model.anchored()
+        if plan.critic_cost:  # a goal critic's score of the current frame and each drag
+            model = model.critic()
         self.model = model.to(device).eval()
         self.plan = plan
         self.device = device

@@ -5,7 +5,8 @@ names of its own (so checkpoints name them as the part does), and takes part thr
 with no-op defaults: a loss term returns its weighted value and the metrics it adds from
 `loss`; a source of negatives adds frames to the model's encoder call (`extra_frames`) or
 reads its own batches (`data_kind`, `encode`); a head may be the planning cost's (`cost_head`)
-or predict the descriptor change the anchored cost adds (`predicts_change`).
+or predict the descriptor change the anchored cost adds (`predicts_change`); a goal critic
+plans with a cost of its own (`critic_cost`).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from torch import Tensor, nn
 from ropelab.config import SimConfig
 from ropelab.config.methods import ContrastiveConfig
 from ropelab.config.terms import TermConfig
+from ropelab.models.base import WorldModel
 from ropelab.task import IMAGE_COSTS
 from ropelab.utils.errors import UserError
 
@@ -147,6 +149,11 @@ class Term:
         """The descriptor change (B, D) drags (B, 4) make from latents (B, z_dim), whose
         predicted next latents are `predicted`; float32 with autocast off."""
         raise NotImplementedError
+
+    def critic_cost(self, model: Host) -> WorldModel | None:
+        """The model planning with this part's goal critic (a WorldModel, `plan.critic_cost`),
+        if it has one."""
+        return None
 
 
 def weight_of(cfg: TermConfig, name: str) -> float:

@@ -1,0 +1,152 @@
+"""The goal critic (models/terms/critic.py): it trains on a real data set's windows, its
+InfoNCE is the one its docstring states, its planning cost scores K drags from one frame, and a
+run with it round-trips through a checkpoint."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ropelab.config import PlanConfig, parse_method_config
+from ropelab.data.datasets import dataset_for
+from ropelab.models.registry import build_method
+from ropelab.models.terms.critic import future_steps, window_positions
+from ropelab.plan.mpc import MPCPlanner
+from ropelab.train.checkpoint import checkpoint_path, load_model, save_checkpoint
+from ropelab.utils.errors import UserError
+
+CRITIC = {"info_nce": {}, "critic": {"width": 32, "dim": 16}}
+
+
+def _model(seed: int = 0, terms=None, **kw):
+    torch.manual_seed(seed)
+    cfg = parse_method_config({"method": "cfm", "encode_once": True, "sequence_length": 5,
+                               "terms": terms or CRITIC, **kw})
+    return build_method("cfm", cfg)
+
+
+def _windows(root, n: int = 12) -> dict[str, torch.Tensor]:
+    """The tiny data set's first n whole trajectories (5 actions each) as one batch."""
+    view = dataset_for("sequence", root, "train", length=5)
+    return view.__getitems__(list(range(n)))
+
+
+def test_the_critic_learns_which_frames_follow_a_drag(tiny_dataset):
+    """A few dozen Adam steps on the real windows lift the critic's accuracy well above
+    chance: one row's positive among its own and the other 11 windows' 55 futures."""
+    model, batch = _model(), _windows(tiny_dataset)
+    chance = 1 / (11 * 5 + 1)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    accuracy = []
+    for _ in range(40):
+        loss, metrics = model.loss(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        accuracy.append(metrics["critic_accuracy"])
+    # the mean of the last 10 steps (k is redrawn every step, so one step is noisy) against
+    # five times chance: an untrained critic sits near chance (first step)
+    assert accuracy[0] < 3 * chance
+    assert np.mean(accuracy[-10:]) > 5 * chance
+
+
+def test_the_critic_loss_is_infonce_over_the_other_windows_futures(tiny_dataset):
+    model, batch = _model(), _windows(tiny_dataset, 3)
+    torch.manual_seed(7)
+    _, metrics = model.loss(batch)
+    with torch.no_grad():
+        enc = model.read(batch)
+        window, _, left = window_positions(enc)
+        torch.manual_seed(7)  # the same k as the loss drew (encoding draws nothing)
+        k = future_steps(left, model.parts["critic"].cfg.discount)
+        critic = model.parts["critic"]
+        q = critic.query(enc.z_t, enc.action).double()
+        keys = critic.key(enc.z_frames[enc.frame_t + k]).double()
+    rows = []
+    for r in range(len(q)):
+        scores = [q[r] @ keys[c] for c in range(len(q)) if c == r or window[c] != window[r]]
+        own = q[r] @ keys[r]
+        rows.append((torch.logsumexp(torch.stack(scores), 0) - own).item())
+    # float32 logits against a float64 reference of the same scores
+    assert metrics["critic"] == pytest.approx(np.mean(rows), rel=1e-4)
+
+
+def test_future_steps_stay_in_the_window_and_follow_the_discount():
+    left = torch.tensor([1, 3, 10] * 4000)
+    torch.manual_seed(0)
+    k = future_steps(left, 0.5)
+    assert (k >= 1).all() and (k <= left).all()
+    assert (k[left == 1] == 1).all()
+    # 4,000 draws of P(k=1 | 3 left) = 1 / (1 + 0.5 + 0.25) = 4/7: binomial sd 0.008, so 0.03
+    # is about four of them
+    assert (k[left == 3] == 1).float().mean().item() == pytest.approx(4 / 7, abs=0.03)
+    uniform = future_steps(left, 1.0)  # discount 1: each of the 10 steps with 1/10
+    assert (uniform[left == 10] == 10).float().mean().item() == pytest.approx(0.1, abs=0.03)
+
+
+def test_critic_cost_scores_k_candidates_from_one_frame(tiny_dataset):
+    model, batch = _model(), _windows(tiny_dataset, 2)
+    frame, goal = batch["obs"][0, 0].numpy(), batch["obs"][1, 5].numpy()
+    planner = MPCPlanner(model, PlanConfig(candidates=6, critic_cost=True), torch.device("cpu"))
+    planner.set_goal(goal)
+    actions = np.random.default_rng(0).uniform(-1, 1, (6, 4)).astype(np.float32)
+    costs = planner.score(planner.encode(frame), actions)
+    assert costs.shape == (6,) and np.isfinite(costs).all()
+    assert np.ptp(costs) > 0  # the drag, not the frame alone, sets the score
+    critic = model.parts["critic"]
+    with torch.no_grad():
+        z = model.encode(torch.from_numpy(np.stack([frame, goal])))
+        expected = -(critic.query(z[:1].expand(6, -1), torch.from_numpy(actions))
+                     @ critic.key(z[1:]).T).squeeze(1)
+    # float32, the same products in another order
+    np.testing.assert_allclose(costs, expected.numpy(), rtol=1e-5, atol=1e-5)
+    assert planner.act(frame, np.random.default_rng(1)).shape == (4,)
+
+
+def test_the_critic_cost_needs_a_critic_and_is_not_the_anchored_cost():
+    with pytest.raises(UserError, match="no goal critic"):
+        MPCPlanner(_model(terms={"info_nce": {}}), PlanConfig(critic_cost=True),
+                   torch.device("cpu"))
+    with pytest.raises(UserError, match="set one of them"):
+        MPCPlanner(_model(), PlanConfig(critic_cost=True, anchor_cost=True),
+                   torch.device("cpu"))
+
+
+@pytest.mark.parametrize("terms,kw,message", [
+    (CRITIC, {"encode_once": False}, "encode_once=true"),
+    ({"info_nce": {}, "critic": {"discount": 0.0}}, {}, "discount"),
+    ({"info_nce": {}, "critic": {"encoder_grad": 2.0}}, {}, "encoder_grad"),
+    ({"info_nce": {}, "critic": {"weight": 0.0}}, {}, "weight must be > 0")])
+def test_bad_critic_settings_say_what_to_do(terms, kw, message):
+    with pytest.raises(UserError, match=message):
+        _model(terms=terms, **kw)
+
+
+def test_encoder_grad_zero_trains_the_heads_on_detached_latents(tiny_dataset):
+    model = _model(terms={"info_nce": {"weight": 0.0}, "critic": {"encoder_grad": 0.0}})
+    model.loss(_windows(tiny_dataset, 2))[0].backward()
+    assert all(p.grad is None for p in model.encoder.parameters())
+    assert all(p.grad is not None for p in model.critic_phi.parameters())
+
+
+def test_a_run_with_the_critic_round_trips_through_a_checkpoint(tmp_path, tiny_dataset):
+    model, batch = _model(), _windows(tiny_dataset, 2)
+    run = tmp_path / "run"
+    path = checkpoint_path(run, "last")
+    path.parent.mkdir(parents=True)
+    save_checkpoint(path, model, torch.optim.Adam(model.parameters()), epoch=1, step=1)
+    loaded = load_model(run, "last")  # torch.load(weights_only=True)
+    assert "critic_phi.0.weight" in loaded.state_dict()
+    frames = batch["obs"][0]
+    with torch.no_grad():
+        before = model.eval().critic().encode(frames)
+        after = loaded.critic().encode(frames)
+    assert torch.equal(before, after)  # the same weights, the same arithmetic
+
+
+def test_train_help_lists_the_critic(cli):
+    code, out, _ = cli("train", "--help")
+    assert code == 0
+    assert "critic: " in out and "encoder_grad" in " ".join(out.split())
+
