@@ -13,7 +13,7 @@ from ropelab.data.datasets import dataset_for
 from ropelab.models.registry import build_method
 from ropelab.models.terms.critic import future_steps, window_positions
 from ropelab.plan.mpc import MPCPlanner
-from ropelab.train.checkpoint import checkpoint_path, load_model, save_checkpoint
+from ropelab.train.checkpoint import checkpoint_path, load_model
 from ropelab.utils.errors import UserError
 
 CRITIC = {"info_nce": {}, "critic": {"width": 32, "dim": 16}}
@@ -130,19 +130,26 @@ def test_encoder_grad_zero_trains_the_heads_on_detached_latents(tiny_dataset):
     assert all(p.grad is not None for p in model.critic_phi.parameters())
 
 
-def test_a_run_with_the_critic_round_trips_through_a_checkpoint(tmp_path, tiny_dataset):
-    model, batch = _model(), _windows(tiny_dataset, 2)
+def test_a_trained_run_with_the_critic_round_trips_through_its_checkpoint(tmp_path, cli,
+                                                                          tiny_dataset):
+    """`ropelab train` reads sequence batches for it, logs its metrics, and the run's
+    checkpoint (torch.load with weights_only=True) rebuilds the same critic."""
     run = tmp_path / "run"
-    path = checkpoint_path(run, "last")
-    path.parent.mkdir(parents=True)
-    save_checkpoint(path, model, torch.optim.Adam(model.parameters()), epoch=1, step=1)
-    loaded = load_model(run, "last")  # torch.load(weights_only=True)
-    assert "critic_phi.0.weight" in loaded.state_dict()
-    frames = batch["obs"][0]
+    code, _, err = cli("train", "--data", str(tiny_dataset), "--out", str(run), "--method",
+                       "cfm", "--epochs", "1", "--batch-size", "10", "--max-steps-per-epoch",
+                       "2", "--set", "model.encode_once=true", "--set",
+                       "model.sequence_length=5", "--set",
+                       "model.terms={info_nce: {}, critic: {width: 32, dim: 16}}")
+    assert code == 0, err
+    assert "critic_accuracy" in (run / "metrics.csv").read_text().splitlines()[0]
+    loaded = load_model(run, "last")
+    ckpt = torch.load(checkpoint_path(run, "last"), weights_only=True)
+    assert "critic_phi.0.weight" in ckpt["model"]
+    fresh = _model(seed=1)
+    fresh.load_state_dict(ckpt["model"])
+    frames = _windows(tiny_dataset, 1)["obs"][0]
     with torch.no_grad():
-        before = model.eval().critic().encode(frames)
-        after = loaded.critic().encode(frames)
-    assert torch.equal(before, after)  # the same weights, the same arithmetic
+        assert torch.equal(loaded.critic().encode(frames), fresh.eval().critic().encode(frames))
 
 
 def test_train_help_lists_the_critic(cli):
