@@ -11,6 +11,7 @@ import torch
 from ropelab.config import PlanConfig, parse_method_config
 from ropelab.data.datasets import dataset_for
 from ropelab.models.registry import build_method
+from ropelab.models.terms.base import Step
 from ropelab.models.terms.critic import future_steps, window_positions
 from ropelab.plan.mpc import MPCPlanner
 from ropelab.train.checkpoint import checkpoint_path, load_model
@@ -33,18 +34,22 @@ def _windows(root, n: int = 12) -> dict[str, torch.Tensor]:
 
 
 def test_the_critic_learns_which_frames_follow_a_drag(tiny_dataset):
-    """A few dozen Adam steps on the real windows lift the critic's accuracy well above
-    chance: one row's positive among its own and the other 11 windows' 55 futures."""
-    model, batch = _model(), _windows(tiny_dataset)
+    """Adam steps on the real windows lift the critic's accuracy well above chance: one row's
+    positive among its own and the other 11 windows' 55 futures. The heads alone train, on the
+    untrained encoder's latents of the batch (encoded once), so the test stays quick."""
+    model = _model(terms={"info_nce": {}, "critic": {"encoder_grad": 0.0}})
+    critic = model.parts["critic"]
+    with torch.no_grad():
+        enc = model.read(_windows(tiny_dataset))
     chance = 1 / (11 * 5 + 1)
-    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    opt = torch.optim.Adam([*critic.phi.parameters(), *critic.psi.parameters()], lr=3e-3)
     accuracy = []
-    for _ in range(40):
-        loss, metrics = model.loss(batch)
+    for _ in range(150):
+        loss, metrics = critic.loss(Step(model, enc, enc.z_next))
         opt.zero_grad()
         loss.backward()
         opt.step()
-        accuracy.append(metrics["critic_accuracy"])
+        accuracy.append(metrics["critic_accuracy"].item())
     # the mean of the last 10 steps (k is redrawn every step, so one step is noisy) against
     # five times chance: an untrained critic sits near chance (first step)
     assert accuracy[0] < 3 * chance
@@ -63,13 +68,17 @@ def test_the_critic_loss_is_infonce_over_the_other_windows_futures(tiny_dataset)
         critic = model.parts["critic"]
         q = critic.query(enc.z_t, enc.action).double()
         keys = critic.key(enc.z_frames[enc.frame_t + k]).double()
-    rows = []
+    goals_given_rows, rows_given_goals = [], []
     for r in range(len(q)):
-        scores = [q[r] @ keys[c] for c in range(len(q)) if c == r or window[c] != window[r]]
+        rivals = [c for c in range(len(q)) if c == r or window[c] != window[r]]
         own = q[r] @ keys[r]
-        rows.append((torch.logsumexp(torch.stack(scores), 0) - own).item())
+        goals_given_rows.append(torch.logsumexp(torch.stack([q[r] @ keys[c] for c in rivals]),
+                                                0) - own)
+        rows_given_goals.append(torch.logsumexp(torch.stack([q[c] @ keys[r] for c in rivals]),
+                                                0) - own)
+    expected = (np.mean(goals_given_rows) + np.mean(rows_given_goals)) / 2
     # float32 logits against a float64 reference of the same scores
-    assert metrics["critic"] == pytest.approx(np.mean(rows), rel=1e-4)
+    assert metrics["critic"] == pytest.approx(expected, rel=1e-4)
 
 
 def test_future_steps_stay_in_the_window_and_follow_the_discount():

@@ -12,6 +12,11 @@ steps need near futures told apart, and a uniform k weighs the far frames of a w
 much (discount 1.0 is uniform). The negatives are the other windows' positives; another row of
 the same window is left out, since its positive is also a future of the row.
 
+The InfoNCE is symmetric: each row's positive among the candidate goals, and each goal's row
+among the candidate (o, a). The first alone pins the score only up to a term c(o, a) of the row
+(its softmax over goals never sees it), and c decides which drag a planner takes toward a fixed
+goal; the second pins it up to a term of the goal alone, which no ranking of drags sees.
+
 The critic's gradient reaches the encoder scaled by `encoder_grad`: the latent then keeps what
 predicts far futures, not only the next frame; at 0 the heads read detached latents.
 docs/training.md, "The goal critic".
@@ -98,11 +103,15 @@ class Critic(Term):
         rows = torch.arange(len(q), device=q.device)
         others = window[:, None] == window[None, :]
         others[rows, rows] = False
-        logits = logits.masked_fill(others, float("-inf"))
-        nce = (torch.logsumexp(logits, dim=1) - logits[rows, rows]).mean()
+        logits = logits.masked_fill(others, float("-inf"))  # symmetric: so is the mask
+        own = logits[rows, rows]
+        # goals given (o, a) (rows), and (o, a) given a goal (columns): see the docstring
+        nce = ((torch.logsumexp(logits, dim=1) - own).mean()
+               + (torch.logsumexp(logits, dim=0) - own).mean()) / 2
         with torch.no_grad():
             rival = logits.masked_fill(rows[:, None] == rows[None, :], float("-inf"))
-            accuracy = (logits[rows, rows] > rival.amax(dim=1)).float().mean()
+            accuracy = ((own > rival.amax(dim=1)).float().mean()
+                        + (own > rival.amax(dim=0)).float().mean()) / 2
         return self.weight * nce, {"critic": nce, "critic_accuracy": accuracy}
 
 
