@@ -132,11 +132,38 @@ def test_bad_critic_settings_say_what_to_do(terms, kw, message):
         _model(terms=terms, **kw)
 
 
-def test_encoder_grad_zero_trains_the_heads_on_detached_latents(tiny_dataset):
-    model = _model(terms={"info_nce": {"weight": 0.0}, "critic": {"encoder_grad": 0.0}})
-    model.loss(_windows(tiny_dataset, 2))[0].backward()
-    assert all(p.grad is None for p in model.encoder.parameters())
-    assert all(p.grad is not None for p in model.critic_phi.parameters())
+def test_by_default_the_critic_leaves_the_latent_and_the_dynamics_bit_for_bit(tiny_dataset):
+    """encoder_grad 0 (the default): a few optimizer steps with and without the critic give
+    equal encoder and dynamics weights (its heads are built last and read detached latents),
+    so `ours` and `ours critic` plan from the same latent."""
+    batch = _windows(tiny_dataset, 2)
+    weights = []
+    for terms in ({"info_nce": {}}, CRITIC):
+        model = _model(terms=terms)
+        opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+        for _ in range(2):
+            loss, _ = model.loss(batch)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        weights.append({k: v for k, v in model.state_dict().items()
+                        if not k.startswith("critic_")})
+    plain, with_critic = weights
+    assert plain.keys() == with_critic.keys()
+    assert all(torch.equal(plain[k], with_critic[k]) for k in plain)
+    assert model.critic_phi[0].weight.grad.abs().sum() > 0  # the heads did train
+
+
+@pytest.mark.parametrize("share", [0.0, 0.5])
+def test_encoder_grad_is_the_share_of_the_critics_gradient_in_the_encoder(tiny_dataset, share):
+    model = _model(terms={"info_nce": {}, "critic": {"encoder_grad": share}})
+    enc = model.read(_windows(tiny_dataset, 2))
+    torch.manual_seed(3)
+    value, _ = model.parts["critic"].loss(Step(model, enc, enc.z_next))
+    value.backward()
+    grads = [p.grad for p in model.encoder.parameters()]
+    assert all(g is None for g in grads) if share == 0 else any(
+        g is not None and g.abs().sum() > 0 for g in grads)
 
 
 def test_a_trained_run_with_the_critic_round_trips_through_its_checkpoint(tmp_path, cli,

@@ -282,6 +282,7 @@ class CriticConfig(TermConfig):
     discount: float = 0.8
     width: int = 256  # hidden width of the two MLP heads
     dim: int = 64  # size of phi and psi, whose inner product is the score
-    # the share of the critic's gradient that reaches the encoder (0: the heads train on
-    # detached latents; 1: the encoder gets all of it)
-    encoder_grad: float = 1.0
+    # the share of the critic's gradient that reaches the encoder (1: all of it); 0, the
+    # heads on detached latents, leaves the model's latent as without the critic, and trained
+    # both the critic and InfoNCE better (docs/training.md, "The goal critic")
+    encoder_grad: float = 0.0

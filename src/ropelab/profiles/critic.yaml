@@ -2,10 +2,10 @@
 # psi(z_g) trained by InfoNCE on frames k steps later in the same trajectory, used as the
 # planner's score. Self-supervised: no image cost, no mask, no label anywhere.
 # demo's budget (data, training, planning, episodes), on the benchmark's conditions and goal
-# sets (study.conditions, study.goal_sets). Rows: ours (encode_once, the latent distance), ours
-# with the critic planned with the critic's score, the same run planned with its latent
-# distance (what the score adds beyond the latent the critic shaped), and `ours change
-# anchored`, the threshold planner the critic is measured against. Resumable:
+# sets (study.conditions, study.goal_sets). Rows: ours (encode_once, the latent distance); ours
+# with the critic, planned with the critic's score (its heads read detached latents, so its
+# latent is ours's: the row differs from ours in the score alone); and `ours change anchored`,
+# the threshold planner the critic is measured against. Resumable:
 #   ropelab reproduce --profile critic --out study-critic
 data:
   trajectories: 500     # 5,000 transitions, whole 10-action windows for encode_once
@@ -33,8 +33,6 @@ study:
   variants:
     ours critic: ["model.method=ours", "model.encode_once=true",
                   "model.terms={info_nce: {}, critic: {}}", "plan.critic_cost=true"]
-    ours critic latent: ["model.method=ours", "model.encode_once=true",
-                         "model.terms={info_nce: {}, critic: {}}"]
     ours change anchored: ["model.method=ours", "model.encode_once=true",
                            "model.terms={info_nce: {}, change: {weight: 1.0, head: 512}}",
                            "plan.anchor_cost=true"]

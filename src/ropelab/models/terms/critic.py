@@ -17,9 +17,10 @@ among the candidate (o, a). The first alone pins the score only up to a term c(o
 (its softmax over goals never sees it), and c decides which drag a planner takes toward a fixed
 goal; the second pins it up to a term of the goal alone, which no ranking of drags sees.
 
-The critic's gradient reaches the encoder scaled by `encoder_grad`: the latent then keeps what
-predicts far futures, not only the next frame; at 0 the heads read detached latents.
-docs/training.md, "The goal critic".
+`encoder_grad` of the critic's gradient reaches the encoder. At the default 0 the heads read
+detached latents, so the encoder and the forward model train as without the critic; with the
+encoder taking the critic's gradient both InfoNCE and the critic trained worse (the evidence:
+docs/training.md, "The goal critic").
 """
 
 from __future__ import annotations
