@@ -2,10 +2,11 @@
 # psi(z_g) trained by InfoNCE on frames k steps later in the same trajectory, used as the
 # planner's score. Self-supervised: no image cost, no mask, no label anywhere.
 # demo's budget (data, training, planning, episodes), on the benchmark's conditions and goal
-# sets (study.conditions, study.goal_sets). Rows: ours (encode_once, the latent distance); ours
-# with the critic, planned with the critic's score (its heads read detached latents, so its
-# latent is ours's: the row differs from ours in the score alone); and `ours change anchored`,
-# the threshold planner the critic is measured against. Resumable:
+# sets (study.conditions, study.goal_sets). One run of ours per condition, with a change head
+# and the critic beside it: both read detached latents, so its encoder and dynamics are ours's
+# bit for bit (tested) and the three rows differ in the planner's score alone: ours (the latent
+# distance), `ours critic` (the critic's score, self-supervised) and `ours change anchored` (the
+# threshold planner the critic is measured against). Resumable:
 #   ropelab reproduce --profile critic --out study-critic
 data:
   trajectories: 500     # 5,000 transitions, whole 10-action windows for encode_once
@@ -22,17 +23,18 @@ eval:
   oracle_candidates: 20
   oracle_episodes: 7
 models:
-  ours:                 # the critic reads whole windows: every ours row encodes each frame once
+  ours:                 # the critic reads whole windows: encode each frame once
     encode_once: true
+    terms:
+      info_nce: {}
+      change: {weight: 1.0, head: 512}
+      critic: {}
 study:
   methods: ["ours"]
   controllers: ["random", "noop", "oracle"]
   dr: false
   conditions: [nodr, hard]
   goal_sets: [named, shapes]
-  variants:
-    ours critic: ["model.method=ours", "model.encode_once=true",
-                  "model.terms={info_nce: {}, critic: {}}", "plan.critic_cost=true"]
-    ours change anchored: ["model.method=ours", "model.encode_once=true",
-                           "model.terms={info_nce: {}, change: {weight: 1.0, head: 512}}",
-                           "plan.anchor_cost=true"]
+  variants:             # ours's run, planned with the critic's score or the anchored sw cost
+    ours critic: ["model.method=ours", "plan.critic_cost=true"]
+    ours change anchored: ["model.method=ours", "plan.anchor_cost=true"]
