@@ -16,6 +16,7 @@ Planning: `encode` -> (B, z_dim), `predict` -> next latent, `distance` = the lat
 frames plus the change a part predicts (`terms.anchored`); with a perception part (the
 segmenter) that descriptor is of the rope mask the part sees (`head_targets`), and the true
 masks of a data set collected with `data.masks` reach the parts only where one asks for them.
+`critic()` (plan.critic_cost) plans with a goal critic's score (`terms.critic`).
 The loss is computed in float32 whatever the autocast: encoders end in a float32 linear layer,
 and the (tiny) forward model runs with autocast off.
 """
@@ -171,6 +172,15 @@ class ContrastiveModel(WorldModel):
         if self._changer is None:
             return super().anchored()  # the base class's error: nothing to anchor
         return AnchoredCost(self)
+
+    def critic(self) -> WorldModel:
+        """The model planning with its part's goal critic (`plan.critic_cost`; the part
+        `terms.critic`)."""
+        for part in self.parts.values():
+            cost = part.critic_cost(self)
+            if cost is not None:
+                return cost
+        return super().critic()  # the base class's error: no critic
 
     # ---- training ---------------------------------------------------------------------
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:

@@ -7,7 +7,8 @@ with no-op defaults: a loss term returns its weighted value and the metrics it a
 reads its own batches (`data_kind`, `encode`); a head may be the planning cost's (`cost_head`)
 or predict the descriptor change the anchored cost adds (`predicts_change`); a perception part
 (`perceives`) sees the rope mask in a frame (`segment`), and the model's descriptor of a frame
-is then the image cost's descriptor of that mask.
+is then the image cost's descriptor of that mask; a goal critic plans with a cost of its own
+(`critic_cost`).
 
 Privileged training: where a part asks for the field `mask` (the segmenter, true_masks), the
 encoded batch carries the simulator's rope masks of its frames (`Encoded.masks`, from a data
@@ -28,6 +29,7 @@ from torch import Tensor, nn
 from ropelab.config import SimConfig
 from ropelab.config.methods import ContrastiveConfig
 from ropelab.config.terms import TermConfig
+from ropelab.models.base import WorldModel
 from ropelab.task import IMAGE_COSTS
 from ropelab.utils.errors import UserError
 
@@ -182,6 +184,11 @@ class Term:
     def segment(self, images: Tensor) -> Tensor:
         """A perception part's rope mask, bool (N, H, W), of uint8 frames (N, H, W, 3)."""
         raise NotImplementedError
+
+    def critic_cost(self, model: Host) -> WorldModel | None:
+        """The model planning with this part's goal critic (a WorldModel, `plan.critic_cost`),
+        if it has one."""
+        return None
 
 
 def weight_of(cfg: TermConfig, name: str) -> float:
