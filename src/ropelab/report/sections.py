@@ -142,6 +142,16 @@ def results_table(t: Table) -> list[str]:
     return [f"## {t.spec.title}\n", markdown_table(summaries, paper=paper, goals=t.columns)]
 
 
+def _plain(value: object) -> object:
+    """A setting as its YAML spelling would read: dataclasses (the parts' settings, also
+    inside the `terms` mapping) as dicts."""
+    if is_dataclass(value):
+        return to_dict(value)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
 def settings_line(label: str, row: Evaluations, variants: dict[str, tuple[str, ...]]) -> str:
     """"`ours`: 3 training seeds (0, 1, 2); settings: the method's defaults", or the method
     fields that differ from its defaults, and a variant's overrides."""
@@ -155,7 +165,7 @@ def settings_line(label: str, row: Evaluations, variants: dict[str, tuple[str, .
         # since (the contrastive model's parts) list as they did
         base = defaults.key_fields()
         view = parse_method_config({**config, "method": method}).key_fields()
-        changed = [f"{k}={to_dict(v) if is_dataclass(v) else v}" for k, v in view.items()
+        changed = [f"{k}={_plain(v)}" for k, v in view.items()
                    if k not in base or base[k] != v]
         text += "; settings: " + (", ".join(changed) if changed else "the method's defaults")
     if label in variants:
