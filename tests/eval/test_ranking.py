@@ -70,6 +70,26 @@ def test_a_learned_change_is_also_ranked_under_the_anchored_cost(tiny_dataset):
     assert scores["model_anchored"]["regret"] >= 0.0
     head = build_method("ours", ContrastiveConfig(change_head=16, change_weight=1.0)).eval()
     assert "model_anchored" in rank_model(head, rs, torch.device("cpu"))  # the change head
+    assert "model_critic" not in scores  # no goal critic
+
+
+def test_a_goal_critic_is_ranked_by_its_score(tiny_dataset):
+    import torch
+
+    from ropelab.config import parse_method_config
+    from ropelab.data.readers import open_dataset
+    from ropelab.eval.ranking import rank_model
+    from ropelab.models.registry import build_method
+
+    torch.manual_seed(0)
+    model = build_method("ours", parse_method_config({
+        "method": "ours", "encode_once": True,
+        "terms": {"info_nce": {}, "critic": {"width": 16, "dim": 8}}})).eval()
+    rs = ranking_set(open_dataset(tiny_dataset), states=4, candidates=4, seed=0)
+    scores = rank_model(model, rs, torch.device("cpu"))
+    assert -1.0 <= scores["model_critic"]["rho"] <= 1.0
+    assert scores["model_critic"]["regret"] >= 0.0
+    assert "model_anchored" not in scores
 
 
 def test_states_are_capped_at_the_test_splits_intermediate_frames():

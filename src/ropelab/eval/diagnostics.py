@@ -392,8 +392,9 @@ def markdown(result: dict[str, Any]) -> str:
     ]
     r = result["action_ranking"]
     for label, key in (("its own prediction", "model"), ("true next frames", "true_dynamics"),
-                       ("anchored cost, its own prediction", "model_anchored")):
-        if key not in r:  # model_anchored: only a model whose cost can be anchored
+                       ("anchored cost, its own prediction", "model_anchored"),
+                       ("goal critic's score", "model_critic")):
+        if key not in r:  # only a model whose cost can be anchored, or that has a critic
             continue
         rows += [(f"action ranking ({label}): Spearman(score, true error) per state",
                   r[key]["rho"], r["states"]),

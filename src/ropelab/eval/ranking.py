@@ -18,7 +18,8 @@ that, without planning episodes (docs/evaluation.md, "Action ranking"):
    prediction (`predict_shared` from the encoded state) and once with the encoded true next
    frames (true dynamics, the model's cost): the second separates the cost from the dynamics.
    A model whose cost can be anchored at the observed frames (plan.anchor_cost) is also
-   scored with its own prediction under that cost.
+   scored with its own prediction under that cost, and a model with a goal critic
+   (plan.critic_cost) with the critic's score.
    The image costs (task.IMAGE_COSTS) are scored the same way, as references.
 3. Per score (`ranking_scores`): the mean over states of the Spearman ρ between score and true
    error, and the top-1 regret: the true error of the score's choice minus the best
@@ -180,16 +181,19 @@ def rank_model(model: Any, rs: RankingSet, device: Any) -> dict[str, dict[str, A
     """The model's ranking with its own dynamics ("model") and with the true next frames
     ("true_dynamics"), in fp32 under inference mode; for a model whose cost can be anchored
     at the observed frames (`WorldModel.anchored`, plan.anchor_cost), also its own dynamics
-    under that cost ("model_anchored"; with true next frames it is the image cost itself)."""
+    under that cost ("model_anchored"; with true next frames it is the image cost itself),
+    and for a model with a goal critic (`WorldModel.critic`, plan.critic_cost) the critic's
+    score of each candidate ("model_critic")."""
     predicted, true = _model_costs(model, rs, device)
     out = {"model": ranking_scores(predicted, rs.true_errors, rs.goal_kind),
            "true_dynamics": ranking_scores(true, rs.true_errors, rs.goal_kind)}
-    try:
-        anchored = model.anchored()
-    except UserError:
-        return out
-    predicted, _ = _model_costs(anchored, rs, device, true_frames=False)
-    out["model_anchored"] = ranking_scores(predicted, rs.true_errors, rs.goal_kind)
+    for key, planner_of in (("model_anchored", model.anchored), ("model_critic", model.critic)):
+        try:
+            planner = planner_of()
+        except UserError:  # the model has no such cost
+            continue
+        predicted, _ = _model_costs(planner, rs, device, true_frames=False)
+        out[key] = ranking_scores(predicted, rs.true_errors, rs.goal_kind)
     return out
 
 
