@@ -6,8 +6,9 @@
 # Rows, each labelled by what its training reads:
 #   self-supervised (no label): ours and cfm (the paper's latent planners), `ours change
 #     anchored` (ours's run planned with the threshold descriptor plus its learned change:
-#     the best planner of `planning`), and `ours critic` (a goal critic trained by InfoNCE on
-#     frames k steps later, planned with its score: docs/training.md, "The goal critic");
+#     the best planner of `planning`), and `ours critic` (ours's run planned with its goal
+#     critic's score, trained by InfoNCE on frames k steps later: docs/training.md, "The goal
+#     critic");
 #   privileged training (the stored masks, data.masks, are read by training only; planning
 #     sees pixels): `ours seg change anchored`, the change head over the descriptor of a
 #     learned segmenter's mask.
@@ -33,11 +34,12 @@ eval:
   oracle_candidates: 20 # the rows' K
   oracle_episodes: 4    # the true-simulator searches on the first 4 per goal
 models:
-  ours:                 # ours's run carries a change head (detached latents, as in demo), so
-    encode_once: true   # `ours change anchored` plans with the same run
-    terms:
-      info_nce: {}
+  ours:                 # ours's run carries a change head and a goal critic, both on detached
+    encode_once: true   # latents (as in demo), so ours's encoder and dynamics are what they
+    terms:              # are without them and `ours change anchored` and `ours critic` plan
+      info_nce: {}      # with the same run
       change: {weight: 1.0, head: 512}
+      critic: {}
   cfm:
     encode_once: true
 study:
@@ -48,6 +50,7 @@ study:
   seeds: [0]
   variants:             # model.terms: the parts beside InfoNCE (docs/training.md, "Parts")
     ours change anchored: ["model.method=ours", "plan.anchor_cost=true"]
+    ours critic: ["model.method=ours", "plan.critic_cost=true"]
     ours seg change anchored: ["model.method=ours", "model.terms={info_nce: {},
                                segmenter: {}, change: {weight: 1.0, head: 512}}",
                                "plan.anchor_cost=true"]
