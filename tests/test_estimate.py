@@ -123,6 +123,20 @@ def test_doctor_prints_bf16_and_estimates(capsys):
     assert any("--profile quick" in line for line in lines)
 
 
+def test_doctor_estimates_the_profiles_it_is_given_with_their_confirmation(capsys):
+    assert main(["doctor", "--profile", "benchmark", "--confirm"]) == 0
+    out = capsys.readouterr().out
+    report = json.loads(out[:out.rindex("}") + 1])
+    assert report["estimate_benchmark_s"] > 0 and "estimate_demo_s" not in report
+    assert "`ropelab reproduce --profile benchmark --confirm` takes" in out
+    assert "confirm" in out[out.rindex("}") + 1:]  # the confirmation stages are priced
+
+
+def test_doctor_refuses_an_unknown_profile_before_calibrating(cli):
+    code, _, err = cli("doctor", "--profile", "nosuch")
+    assert code != 0 and "nosuch" in err
+
+
 def test_scaling_rows_cost_in_proportion_to_their_data():
     cfg = resolve_profile("scaling")
     stages = estimate(StudyPlan(cfg), _calibration())

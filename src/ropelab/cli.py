@@ -176,9 +176,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=_positive(), default=32, help="number of sample frames")
     p.add_argument("--seed", type=int, default=0, help="which samples")
 
-    sub.add_parser("doctor", help="report rendering backend, versions and a test render",
-                   description="Report the MuJoCo GL backend, package versions, torch devices and "
-                   "whether a 64x64 test render works (and how fast).")
+    p = sub.add_parser("doctor", help="report rendering backend, versions and a test render",
+                       description="Report the MuJoCo GL backend, package versions, torch "
+                       "devices and whether a 64x64 test render works (and how fast), then "
+                       "estimate profiles' wall time on this machine from a few seconds of "
+                       "calibration (demo and quick, or the --profile ones).")
+    from ropelab.config import profile_names
+
+    p.add_argument("--profile", action="append", default=[], dest="profiles",
+                   help=f"a profile to estimate ({' | '.join(profile_names())}, or a YAML "
+                   "file); repeatable; default demo and quick")
+    p.add_argument("--set", metavar="SECTION.FIELD=VALUE", action="append", default=[],
+                   dest="overrides", help="override a field of every --profile estimated")
+    p.add_argument("--confirm", action="store_true",
+                   help="include the confirmation draw's stages, as `reproduce --confirm` runs")
 
     p = sub.add_parser("train", help="train a method on a data set",
                        description="Train a registered method (built-in, or an installed "
@@ -308,7 +319,7 @@ def _show(args: argparse.Namespace) -> None:
 def _doctor(args: argparse.Namespace) -> None:
     from ropelab import stages
 
-    stages.run_doctor()
+    stages.run_doctor(tuple(args.profiles) or ("demo", "quick"), args.overrides, args.confirm)
 
 
 def _train(args: argparse.Namespace) -> None:

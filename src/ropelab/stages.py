@@ -46,9 +46,11 @@ def run_show(data: Path, out: Path, samples: int = 32, seed: int = 0) -> Path:
     return show(Path(data), Path(out), n=samples, seed=seed)
 
 
-def run_doctor() -> dict:
+def run_doctor(profiles: tuple[str, ...] = ("demo", "quick"), overrides: list[str] | None = None,
+               confirm: bool = False) -> dict:
     """Print the rendering backend, versions, a test render, the CPU and whether it runs bf16
-    natively, and (after a few seconds of calibration) the demo's and quick's wall time."""
+    natively, and (after a few seconds of calibration) the `profiles`' wall time (with
+    `overrides`, and the confirmation draw's stages where `confirm`)."""
     import torch
 
     from ropelab.sim.render import doctor
@@ -70,12 +72,15 @@ def run_doctor() -> dict:
         from ropelab.study import StudyPlan, resolve_profile
         from ropelab.study import estimate as est
 
+        plans = {profile: StudyPlan(resolve_profile(profile, overrides or []))
+                 for profile in profiles}  # a bad profile fails before the calibration
         cal = est.calibrate()
         report["calibration"] = est.as_dict(cal)
-        for profile in ("demo", "quick"):
-            stages = est.estimate(StudyPlan(resolve_profile(profile)), cal)
+        flag = " --confirm" if confirm else ""
+        for profile, plan in plans.items():
+            stages = est.estimate(plan, cal, confirm=confirm)
             report[f"estimate_{profile}_s"] = round(sum(stages.values()))
-            lines.append(f"estimate: `ropelab reproduce --profile {profile}` takes "
+            lines.append(f"estimate: `ropelab reproduce --profile {profile}{flag}` takes "
                          f"{est.describe(stages)} here (CPU, +-25%)")
     print(json.dumps(report, indent=2, default=str))
     print("\n".join(lines))
