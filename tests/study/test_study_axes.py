@@ -36,7 +36,7 @@ SHAPES = GOAL_SETS["shapes"]
 # a tiny hard study toward the named goals and the shapes: noop and the oracle for G
 HARD = ["study.methods=[cfm]", "study.controllers=[noop,oracle]", "study.conditions=[hard]",
         "study.goal_sets=[named,shapes]", "eval.goals=[90,random]", "eval.workers=1",
-        "data.workers=1"]
+        "data.workers=1", "study.benchmark_reference=noop"]
 
 
 def stage_digest(stages: list) -> str:
@@ -127,6 +127,24 @@ def test_a_hard_study_runs_toward_the_shapes_and_reports_both_tables(hard_study)
     assert "## Condition hard, shapes goals" in report
     assert "hard named: G" in report and "hard shapes: G" in report
     assert "segmentation of the rope" in report  # the pick assumption is stated
+    # every row against the reference row, paired on the same episodes, and its training time
+    lines = report.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("| row | hard named"))
+    assert "hard named: − noop (m)" in lines[at] and lines[at].endswith("training (min) |")
+    cells = [c.strip() for c in next(line for line in lines[at:] if line.startswith("| cfm |"))
+             .strip("|").split("|")]
+    errors = {}
+    for r in results:  # hard shapes: cfm's and noop's final errors on the same episodes
+        errors[r["label"]] = {e["id"]: e["final_error"] for e in r["episodes"]}
+    mean = np.mean([errors["cfm"][i] - errors["noop"][i] for i in errors["cfm"]])
+    assert cells[8].split(" ±")[0] == f"{mean:.2f}"  # hard shapes: cfm − noop
+    seconds = json.loads((hard_study / "stages.json").read_text())["train/cfm/hard"]["seconds"]
+    assert cells[-1] == f"{seconds / 60:.1f}"
+
+
+def test_a_benchmark_reference_that_is_no_row_is_one_clear_error():
+    with pytest.raises(UserError, match="study.benchmark_reference: 'ourz'"):
+        StudyPlan(resolve_profile("smoke", ["study.benchmark_reference=ourz"])).stages
 
 
 def test_ranking_under_hard_picks_on_the_segmentation(hard_study):

@@ -264,6 +264,10 @@ class StudyConfig:
     # are the data set's confirm split, one start per episode
     confirm_rows: tuple[str, ...] = key_neutral(())
     confirm_seed: int = key_neutral(1)  # eval.seed of the confirmation draw (selection: eval.seed)
+    # The row the report's benchmark table compares every row with: a column per table of
+    # the paired difference of final errors on the same episodes, row minus this one ("" =
+    # no such column), e.g. the threshold planner that a learned cost must beat
+    benchmark_reference: str = key_neutral("")
     # The benchmark's axes (docs/evaluation.md, "The benchmark"). Conditions: each collects a
     # data set, trains every row on it and evaluates under it: nodr, dr (Table 2) and hard
     # (randomization.level hard, picks on the rope's segmentation); () = nodr, and dr when `dr`.

@@ -54,6 +54,7 @@ study:
     ours seg change anchored: ["model.method=ours", "model.terms={info_nce: {},
                                segmenter: {}, change: {weight: 1.0, head: 512}}",
                                "plan.anchor_cost=true"]
+  benchmark_reference: ours change anchored  # the report's "− ours change anchored (m)"
   confirm_seed: 1       # --confirm: the rows again, on episodes nothing was chosen on (and
   confirm_rows: ["ours", "cfm", "ours change anchored", "ours critic",  # noop and oracle);
                  "ours seg change anchored"]  # oracle_sw, a ceiling, on the selection draw

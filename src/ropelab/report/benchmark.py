@@ -23,9 +23,10 @@ from ropelab.eval.episodes import CONFIRMATION
 from ropelab.eval.shape import succeeded
 from ropelab.eval.tables import format_nested
 from ropelab.report import sections
-from ropelab.report.loaders import episode_starts, final_errors, load_rows
+from ropelab.report.loaders import episode_starts, final_errors, load_rows, on_common
 from ropelab.report.paper import TABLES, PaperTable
 from ropelab.study.plan import CONFIRM_ALWAYS, CONFIRM_SUFFIX, StudyPlan, table_name
+from ropelab.utils.io import read_json
 
 CONDITION_WORDS = {"nodr": "clean", "dr": "DR", "hard": "hard"}  # column heads
 LEVEL_OF = {"nodr": "none", "dr": "dr", "hard": "hard"}  # randomization.level per condition
@@ -39,12 +40,14 @@ PICK_ASSUMPTION = (
 @dataclass
 class Cell:
     """One row's entry in one table: G pooled (None for an end of G), the strict and loose
-    success rates (%), and the distinct start states behind them."""
+    success rates (%), the distinct start states behind them, and the paired difference of
+    final errors from `study.benchmark_reference` (None: no reference, or the reference)."""
 
     gap: stats.NestedSummary | None
     reference: bool
     success: tuple[stats.NestedSummary | None, ...]
     starts: int
+    versus: stats.NestedSummary | None = None
 
 
 def column_label(condition: str, goal_set: str) -> str:
@@ -69,10 +72,25 @@ def load_table(study: Path, plan: StudyPlan, directory: str, title: str
                           episode_starts(rows), final_errors(rows, "final_chamfer")[1])
 
 
+def versus(t: sections.Table, label: str, reference: str) -> stats.NestedSummary | None:
+    """Row `label` minus row `reference`: final error pooled over the goals (metres), paired
+    on the episodes both ran, start states resampled as clusters; None when either is
+    missing or they are one row."""
+    if not reference or label == reference or reference not in t.errors:
+        return None
+    a, b, starts = on_common(t.errors[label], t.errors[reference], t.starts)
+    goals = [g for g in t.goals if a[g].shape[-1]]
+    if not goals:
+        return None
+    return stats.by_goal(stats.nested_difference, a, b, goals=goals,
+                         clusters=starts)[stats.POOLED]
+
+
 def cells(t: sections.Table) -> dict[str, Cell]:
     """label -> its Cell in table `t`."""
     thresholds = t.plan.cfg.eval.success_thresholds_mm()
     n_links = int(t.rows[t.labels[0]].results[0]["config"]["sim"]["n_links"])
+    reference = t.plan.cfg.study.benchmark_reference
     out = {}
     for label in t.labels:
         errors = t.errors[label]
@@ -80,7 +98,21 @@ def cells(t: sections.Table) -> dict[str, Cell]:
                                errors) for x in thresholds)
         gap = (t.gaps or {}).get(label)
         out[label] = Cell(gap[stats.POOLED] if gap else None, t.is_reference(label), rates,
-                          rates[0].n_clusters if rates[0] else 0)
+                          rates[0].n_clusters if rates[0] else 0, versus(t, label, reference))
+    return out
+
+
+def training_minutes(study: Path, t: sections.Table) -> dict[str, float]:
+    """label -> minutes its training stage took (mean over its seeds), from stages.json: the
+    record of the stage that wrote the row's run (a row that reuses another's run, e.g. a
+    planning variant, shows that run's time)."""
+    seconds = {r["path"]: r["seconds"] for r in read_json(study / "stages.json").values()}
+    out = {}
+    for label, row in t.rows.items():
+        runs = [f"runs/{Path(r['run']).name}" for r in row.results if r.get("run")]
+        took = [seconds[run] for run in runs if run in seconds]
+        if took:
+            out[label] = float(np.mean(took)) / 60
     return out
 
 
@@ -186,12 +218,16 @@ def benchmark_rows(tables: list[dict[str, Cell]], plan: StudyPlan) -> list[str]:
 
 
 def benchmark_table(columns: list[str], selection: list[dict[str, Cell]],
-                    confirmation: list[dict[str, Cell] | None], rows: list[str]
+                    confirmation: list[dict[str, Cell] | None], rows: list[str],
+                    reference: str = "", training: dict[str, str] | None = None
                     ) -> tuple[str, list[str]]:
-    """The Markdown table (per column group: G, success, starts; each from the confirmation
-    draw where it ran, else the selection) and the footnote lines (selection G minus
-    confirmation G per row and column)."""
-    head = [f"{c}: {part}" for c in columns for part in ("G", "success", "starts")]
+    """The Markdown table (per column group: G, success, starts and, with a `reference`
+    row, the difference from it; each from the confirmation draw where it ran, else the
+    selection; then each row's `training` time where given) and the footnote lines
+    (selection G minus confirmation G per row and column)."""
+    parts = ("G", "success", "starts") + ((f"− {reference} (m)",) if reference else ())
+    head = [f"{c}: {part}" for c in columns for part in parts]
+    head += ["training (min)"] if training is not None else []
     lines = ["| row | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
     notes = []
     for label in rows:
@@ -200,9 +236,13 @@ def benchmark_table(columns: list[str], selection: list[dict[str, Cell]],
             cell = (conf or {}).get(label) or sel.get(label)
             mark = "" if cell is None or (conf and label in conf) else " (sel.)"
             cells_ += [_g(cell) + mark, _success(cell), str(cell.starts) if cell else "–"]
+            if reference:
+                cells_.append(format_nested(cell.versus) if cell and cell.versus else "–")
             d = _delta(sel.get(label), (conf or {}).get(label))
             if d is not None:
                 deltas.append(f"{column} {d:+.2f}")
+        if training is not None:
+            cells_.append(training.get(label, "–"))
         lines.append(f"| {label} | " + " | ".join(cells_) + " |")
         if deltas:
             notes.append(f"`{label}`: " + ", ".join(deltas))
@@ -217,6 +257,7 @@ def benchmark_section(study: Path, plan: StudyPlan) -> list[str]:
     if len(plan.tables) < 2 or not (study_cfg.conditions or study_cfg.goal_sets):
         return []
     columns, selection, confirmation, levels = [], [], [], []
+    minutes: dict[str, dict[str, float]] = {}  # label -> condition -> training minutes
     for condition, goal_set in plan.tables:
         directory = table_name(condition, goal_set)
         select = load_table(study, plan, directory, "")
@@ -228,10 +269,16 @@ def benchmark_section(study: Path, plan: StudyPlan) -> list[str]:
         confirmation.append(cells(confirm) if confirm is not None
                             and is_confirmation(confirm) else None)
         levels.append(f"{columns[-1]}: level {LEVEL_OF.get(condition, condition)}")
+        for label, m in training_minutes(study, select).items():
+            minutes.setdefault(label, {})[CONDITION_WORDS.get(condition, condition)] = m
     if not columns:
         return []
     rows = benchmark_rows(selection, plan)
-    table, notes = benchmark_table(columns, selection, confirmation, rows)
+    reference = study_cfg.benchmark_reference
+    training = {label: " / ".join(f"{m:.1f}" for m in per.values())
+                for label, per in minutes.items()} or None
+    table, notes = benchmark_table(columns, selection, confirmation, rows, reference, training)
+    conditions = " / ".join(dict.fromkeys(CONDITION_WORDS.get(c, c) for c, _ in plan.tables))
     strict, loose = plan.cfg.eval.success_thresholds_mm()
     draw = ("the confirmation draw (eval seed "
             f"{plan.cfg.study.confirm_seed}) where it ran, else the selection draw (eval "
@@ -242,7 +289,13 @@ def benchmark_section(study: Path, plan: StudyPlan) -> list[str]:
              f"Per condition and goal set ({'; '.join(levels)}): G pooled over the goals "
              "(mean ± 95% interval resampling training seeds, then start states as "
              f"clusters), the success rate below {strict:g} / {loose:g} mm per link, and the "
-             f"distinct start states behind them; from {draw}. " + PICK_ASSUMPTION + "\n",
+             f"distinct start states behind them"
+             + (f"; `− {reference}`: the row's final geom error minus that row's on the same "
+                "episodes, pooled over the goals (metres, summed over the links; negative = "
+                "closer to the goal), with the same clustered interval" if reference else "")
+             + f"; training: minutes of the row's training stage per condition ({conditions}; "
+             "a row planned on another row's run shows that run's); from "
+             f"{draw}. " + PICK_ASSUMPTION + "\n",
              table]
     if notes:
         parts.append("Selection G − confirmation G (how much choosing on the selection "

@@ -446,6 +446,11 @@ class StudyPlan:
                 for s in named:
                     out.append(self.toward(s, goal_set, own))
                     own = own or f"{out[-1].path}/episodes.json"
+        reference = self.cfg.study.benchmark_reference
+        if reference and reference not in {s.label for s in out if s.kind == "eval"}:
+            raise UserError(f"study.benchmark_reference: {reference!r} is not among this "
+                            "study's rows and controllers: "
+                            + ", ".join(dict.fromkeys(s.label for s in out if s.kind == "eval")))
         return out
 
     def goal_set_labels(self) -> set[str] | None:
