@@ -57,4 +57,4 @@ study:
   benchmark_reference: ours change anchored  # the report's "− ours change anchored (m)"
   confirm_seed: 1       # --confirm: the rows again, on episodes nothing was chosen on (and
   confirm_rows: ["ours", "cfm", "ours change anchored", "ours critic",  # noop and oracle);
-                 "ours seg change anchored"]  # oracle_sw, a ceiling, on the selection draw
+                 "ours seg change anchored", "oracle_sw"]  # oracle_sw: the sw cost's ceiling
