@@ -55,6 +55,15 @@ def test_confirm_evaluates_on_the_same_runs_without_training(confirmed):
     assert noop["episodes_digest"] == result["episodes_digest"]  # paired on one list
 
 
+def test_the_report_sets_the_confirmation_beside_the_selection(confirmed):
+    report = (confirmed[0] / "report.md").read_text()
+    section = report.split("## Confirmation: clean named", 1)[1].split("\n## ", 1)[0]
+    # starts, selection / confirmation: both goals share one start, against one each
+    assert next(line for line in section.splitlines() if line.startswith("| cfm |")
+                ).endswith("| 1 / 2 |")
+    assert "Paired differences" in section and "cfm − noop" in section  # on its episodes
+
+
 def test_confirm_again_skips_everything(confirmed):
     out = confirmed[0]
     before = json.loads((out / "stages.json").read_text())

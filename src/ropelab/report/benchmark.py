@@ -175,7 +175,8 @@ def table_sections(study: Path, plan: StudyPlan) -> list[str]:
 def confirmation_section(study: Path, plan: StudyPlan) -> list[str]:
     """Per table with a confirmation draw: each confirmed row's G on the selection draw
     (where the rows were compared and chosen) beside its G on the confirmation draw (where
-    nothing was chosen)."""
+    nothing was chosen), then the confirmation draw's paired differences (ours − cfm, each
+    variant − its method, each row − noop and − the oracle)."""
     parts: list[str] = []
     seed = plan.cfg.study.confirm_seed
     for condition, goal_set in plan.tables:
@@ -205,6 +206,7 @@ def confirmation_section(study: Path, plan: StudyPlan) -> list[str]:
                   + " / ".join(f"{x:g}" for x in plan.cfg.eval.success_thresholds_mm())
                   + " mm per link; a positive difference is what choosing on the selection "
                   "draw flattered the row by.\n", "\n".join(lines) + "\n"]
+        parts += sections.differences_section(confirm)  # ours − cfm, variants − method
     return parts
 
 
