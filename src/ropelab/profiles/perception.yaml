@@ -12,11 +12,12 @@
 #   privileged training (the stored masks, data.masks, are read by training only; planning
 #     sees pixels): `ours seg change anchored`, the change head over the descriptor of a
 #     learned segmenter's mask.
-# demo's budget (500 trajectories, 3 epochs, encode_once, K = 20); three training seeds for
-# ours's run and the segmenter's, one for cfm and the critic, so that both conditions, both
-# goal sets and the confirmation draw fit a 2-core fp32 CPU in under two hours
-# (docs/benchmarks.md has the measured stage times). Resumable:
+# demo's budget (500 trajectories, 3 epochs, encode_once, K = 20), one training seed, so that
+# both conditions, both goal sets and the confirmation draw fit a 2-core fp32 CPU in about an
+# hour (64.3 min measured: docs/benchmarks.md). Resumable:
 #   ropelab reproduce --profile perception --out study-perception --confirm
+# Three seeds for ours's run and the segmenter's (cfm and the critic keep one; ~100 min
+# estimated, not yet run to the end): add --set 'study.seeds=[0,1,2]'.
 data:
   trajectories: 500     # 5,000 transitions
   length: 10
@@ -48,8 +49,8 @@ study:
   goal_sets: [named, shapes] # the paper's goals and the shapes
   methods: ["ours", "cfm"]
   controllers: ["noop", "oracle", "oracle_sw"]
-  seeds: [0, 1, 2]      # the threshold and segmenter planners' runs (ours, its variants)
-  single_seed_methods: ["cfm", "ours critic"]  # one seed: the rows that plan worst
+  seeds: [0]            # the threshold and segmenter planners' runs (ours, its variants)
+  single_seed_methods: ["cfm", "ours critic"]  # one seed even with more: the rows that plan worst
   variants:             # model.terms: the parts beside InfoNCE (docs/training.md, "Parts")
     ours change anchored: ["model.method=ours", "plan.anchor_cost=true"]
     ours critic: ["model.method=ours", "plan.critic_cost=true"]
