@@ -15,6 +15,7 @@ without loading MuJoCo).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from collections.abc import Callable, Iterable
 
@@ -151,8 +152,17 @@ _SHAPES: dict[str, Callable[[int, float], np.ndarray]] = {
                                                    (k % 2) * np.sin(np.radians(50.0)))
                                                   for k in range(6)]), n, s),
 }
+
+
+def _laid_once(build: Callable[[int, float], np.ndarray]) -> Callable[[int, float], np.ndarray]:
+    """`build` computed once per (n_links, spacing): a shape is fixed, and laying it along a
+    curve (laid_along's bisection) takes about a second each time. Callers get a copy."""
+    laid = functools.lru_cache(maxsize=None)(build)
+    return lambda n, s: laid(n, s).copy()
+
+
 for _name, _build in _SHAPES.items():
-    GOALS.add(_name)(_build)
+    GOALS.add(_name)(_laid_once(_build))
 GOAL_SETS = {SHAPES_SET: tuple(_SHAPES)}  # set name -> its goals, in order
 
 

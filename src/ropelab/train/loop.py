@@ -47,6 +47,9 @@ from ropelab.utils.seeding import child_seed, seed_everything
 log = get_logger(__name__)
 
 FIGURE_SAMPLES = 16  # test transitions in the fixed figure batch
+# curves.png is redrawn at most this often (and after the last epoch, or when the run stops):
+# a draw costs ~0.3 s, a large share of a short run's epoch, nothing beside a long one's.
+CURVES_EVERY_S = 30.0
 # child_seed keys: model init (same on every rank), per-rank RNG streams, DataLoader generator,
 # augmentation shifts
 INIT_KEY, RANK_KEY, LOADER_KEY, AUGMENT_KEY = 0, 1, 2, 3
@@ -263,6 +266,7 @@ class _Trainer:
         self.partial = _Mean()  # train sums of the epoch in progress (saved on interrupt)
         self.best = math.inf
         self.rows: list[dict[str, Any]] = []
+        self.curves_drawn = (time.monotonic(), 0)  # when curves.png was drawn, from how many rows
         rank_seed = child_seed(cfg.train.seed, RANK_KEY, info.rank)
         if resume:
             self._restore()
@@ -324,7 +328,13 @@ class _Trainer:
         finally:
             if tb is not None:
                 tb.close()
+            if self.info.is_main and self.curves_drawn[1] < len(self.rows):
+                self._draw_curves()
         return self.out
+
+    def _draw_curves(self) -> None:
+        plot_curves(self.rows, self.out / "figures" / "curves.png", title=self.cfg.model.method)
+        self.curves_drawn = (time.monotonic(), len(self.rows))
 
     def _tensorboard(self) -> Any:
         if not self.info.is_main:
@@ -484,7 +494,8 @@ class _Trainer:
             for key, value in row.items():
                 tb.add_scalar(f"{split}/{key}", value, self.step)
         tb.flush()
-        plot_curves(self.rows, self.out / "figures" / "curves.png", title=self.cfg.model.method)
+        if time.monotonic() - self.curves_drawn[0] >= CURVES_EVERY_S:
+            self._draw_curves()
         acc = {s: f" acc {r['accuracy']:.3f}" if "accuracy" in r else ""
                for s, r in (("train", train_row), (held, test_row))}
         log.info("epoch %d/%d step %d: train loss %.4f%s | %s loss %.4f%s | %.1f s",
