@@ -90,6 +90,8 @@ def test_sigterm_saves_last_and_resume_mid_epoch_is_exact(tiny_dataset, tmp_path
     assert stop.value.code == 128 + 15
     saved = load_checkpoint(checkpoint_path(tmp_path / "interrupted", "last"))
     assert (saved["epoch"], saved["batch_in_epoch"], saved["step"]) == (1, 2, 5)
+    # curves.png is drawn when a run stops, not only every CURVES_EVERY_S: epoch 1 is in it
+    assert (tmp_path / "interrupted" / "figures" / "curves.png").is_file()
     train(cfg, tiny_dataset, tmp_path / "interrupted", resume=True)
     a, b = (load_checkpoint(checkpoint_path(r, "last"))
             for r in (reference, tmp_path / "interrupted"))
