@@ -20,7 +20,8 @@ from ropelab.utils.errors import UserError
 from ropelab.utils.io import atomic_write
 
 PAIRS_PER_ROW = 8  # sample pairs per row (16 image columns)
-PANEL_IN = 0.8  # inches per image panel
+GAP, PAIR_GAP, TITLE = 2, 10, 12  # pixels between the frames of a pair, between pairs, above
+GOAL_SCALE = 2  # the goal images, drawn at twice the samples' size
 DPI = 100
 
 
@@ -52,34 +53,51 @@ def show(root: Path, out_png: Path, n: int = 32, seed: int = 0) -> Path:
     frames = train.obs(traj, np.stack([t, t + 1], axis=1))
     actions = train.actions(traj, t)
 
-    rows = math.ceil(n / PAIRS_PER_ROW)
-    cols = 2 * min(n, PAIRS_PER_ROW)
-    fig = Figure(figsize=(cols * PANEL_IN, (rows + 1.6) * PANEL_IN * 1.25), dpi=DPI)
-    FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.01, right=0.99, bottom=0.01, top=0.9, wspace=0.05, hspace=0.35)
-    grid = fig.add_gridspec(rows + 1, cols, height_ratios=[1] * rows + [1.6])
+    # One image of all the panels and one axes over it: a figure of 60-odd axes took seconds
+    # to draw, and the report draws one per data set.
     size = train.image_size
+    rows, cols = math.ceil(n / PAIRS_PER_ROW), min(n, PAIRS_PER_ROW)
+    pair_w = 2 * size + GAP
+    width = cols * pair_w + (cols - 1) * PAIR_GAP
+    shown = [g for g in shaped_goals() if g in PAPER_GOALS]  # the paper's: one row fits them
+    goal_size = GOAL_SCALE * size
+    goal_step = max(goal_size + PAIR_GAP, width // len(shown))
+    width = max(width, goal_step * len(shown))
+    goal_top = rows * (size + TITLE) + TITLE
+    canvas = np.full((goal_top + goal_size + 2, width, 3), 255, dtype=np.uint8)
+    labels: list[tuple[float, float, str, int]] = []  # x, y, text, font size
+    arrows: list[tuple[tuple[float, float], tuple[float, float]]] = []
     for k in range(n):
         r, c = divmod(k, PAIRS_PER_ROW)
+        y0 = r * (size + TITLE) + TITLE
         for j in range(2):
-            ax = fig.add_subplot(grid[r, 2 * c + j])
-            ax.imshow(frames[k, j], interpolation="nearest")
-            ax.set_axis_off()
-            ax.set_title(f"#{traj[k]} t={t[k] + j}", fontsize=5)
+            x0 = c * (pair_w + PAIR_GAP) + j * (size + GAP)
+            canvas[y0:y0 + size, x0:x0 + size] = frames[k, j]
+            labels.append((x0 + size / 2, y0 - 2, f"#{traj[k]} t={t[k] + j}", 5))
             if j == 0:
                 (px, py), (tx, ty) = _action_pixels(actions[k], sim, size)
-                ax.plot(px, py, "o", color="red", markersize=2)
-                ax.annotate("", xy=(tx, ty), xytext=(px, py),
-                            arrowprops={"arrowstyle": "->", "color": "red", "lw": 0.8})
-                ax.set_xlim(-0.5, size - 0.5)
-                ax.set_ylim(size - 0.5, -0.5)
-    shown = [g for g in shaped_goals() if g in PAPER_GOALS]  # the paper's: one row fits them
-    span = cols // len(shown)
+                arrows.append(((x0 + px, y0 + py), (x0 + tx, y0 + ty)))
     for g, name in enumerate(shown):
-        ax = fig.add_subplot(grid[rows, g * span:(g + 1) * span])
-        ax.imshow(goal(name, sim).image, interpolation="nearest")
-        ax.set_axis_off()
-        ax.set_title(f"goal {goal_label(name)}", fontsize=8)
+        x0 = g * goal_step + (goal_step - goal_size) // 2
+        image = goal(name, sim).image.repeat(GOAL_SCALE, axis=0).repeat(GOAL_SCALE, axis=1)
+        canvas[goal_top:goal_top + goal_size, x0:x0 + goal_size] = image
+        labels.append((x0 + goal_size / 2, goal_top - 2, f"goal {goal_label(name)}", 8))
+
+    scale = 1.6  # screen pixels per canvas pixel
+    fig = Figure(figsize=(canvas.shape[1] * scale / DPI, (canvas.shape[0] * scale + 40) / DPI),
+                 dpi=DPI)
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.0, 0.0, 1.0, canvas.shape[0] * scale / (canvas.shape[0] * scale + 40)))
+    ax.imshow(canvas, interpolation="nearest")
+    ax.set_axis_off()
+    for x, y, text, fontsize in labels:
+        ax.text(x, y, text, fontsize=fontsize, ha="center", va="bottom")
+    for (px, py), (tx, ty) in arrows:
+        ax.plot(px, py, "o", color="red", markersize=2)
+        ax.annotate("", xy=(tx, ty), xytext=(px, py),
+                    arrowprops={"arrowstyle": "->", "color": "red", "lw": 0.8})
+    ax.set_xlim(-0.5, canvas.shape[1] - 0.5)
+    ax.set_ylim(canvas.shape[0] - 0.5, -0.5)
     dr = "with DR" if dataset.manifest["config"]["data"]["dr"] else "no DR"
     counts = dataset.manifest["counts"]["train"]
     fig.suptitle(f"{Path(root).name}: {counts['trajectories']} train trajectories, "

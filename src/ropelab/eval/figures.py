@@ -71,23 +71,27 @@ def figure5_grid(rows: Mapping[str, np.ndarray], path: Path,
     rows: label -> frames (A+1, H, W, 3) of the same episode; steps beyond a row's length
     are left blank.
     """
-    n_cols = len(steps) + (goal_image is not None)
-    fig = Figure(figsize=(1.3 * n_cols, 1.35 * len(rows)))
-    axes = fig.subplots(len(rows), n_cols, squeeze=False)
-    for r, (label, frames) in enumerate(rows.items()):
-        for c, step in enumerate(steps):
-            ax = axes[r][c]
-            if step < len(frames):
-                ax.imshow(frames[step], interpolation="nearest")
-            if r == 0:
-                ax.set_title(f"action {step}", fontsize=8)
-        if goal_image is not None:
-            axes[r][-1].imshow(goal_image, interpolation="nearest")
-            if r == 0:
-                axes[r][-1].set_title("goal", fontsize=8)
-        axes[r][0].set_ylabel(label, fontsize=8, rotation=0, ha="right", va="center")
-        for ax in axes[r]:
-            ax.set_xticks([])
-            ax.set_yticks([])
-    fig.subplots_adjust(wspace=0.04, hspace=0.06)
+    # One image of all the frames and one axes over it (a figure of an axes per frame took
+    # about a second to draw); a step beyond a row's frames is left white.
+    columns = [f"action {step}" for step in steps] + ["goal"] * (goal_image is not None)
+    first = next(iter(rows.values()))
+    size, gap = first.shape[1], 3
+    canvas = np.full((len(rows) * (size + gap) - gap, len(columns) * (size + gap) - gap, 3),
+                     255, dtype=np.uint8)
+    for r, frames in enumerate(rows.values()):
+        tiles = [frames[step] if step < len(frames) else None for step in steps]
+        for c, tile in enumerate(tiles + [goal_image] * (goal_image is not None)):
+            if tile is not None:
+                y, x = r * (size + gap), c * (size + gap)
+                canvas[y:y + size, x:x + size] = tile
+    fig = Figure(figsize=(1.3 * len(columns), 1.35 * len(rows)))
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+    ax.imshow(canvas, interpolation="nearest")
+    ax.set_xticks([(size + gap) * c + size / 2 - 0.5 for c in range(len(columns))], columns,
+                  fontsize=8)
+    ax.set_yticks([(size + gap) * r + size / 2 - 0.5 for r in range(len(rows))], list(rows),
+                  fontsize=8)
+    ax.tick_params(length=0, top=True, labeltop=True, bottom=False, labelbottom=False)
+    for spine in ax.spines.values():
+        spine.set_visible(False)
     return save_figure(fig, path)
