@@ -125,8 +125,9 @@ def test_off_never_touches_the_batch(tiny_dataset, tmp_path, monkeypatch):
         raise AssertionError("augment_batch called with augmentation off")
 
     monkeypatch.setattr(loop, "augment_batch", refuse)
-    default = train(quick_config(), tiny_dataset, tmp_path / "default")
-    other_mode = train(quick_config(augment_pairs="independent"), tiny_dataset, tmp_path / "b")
+    default = train(quick_config(epochs=1), tiny_dataset, tmp_path / "default")
+    other_mode = train(quick_config(epochs=1, augment_pairs="independent"), tiny_dataset,
+                       tmp_path / "b")
     assert _metrics(default) == _metrics(other_mode)
     a, b = (load_checkpoint(checkpoint_path(r, "last")) for r in (default, other_mode))
     assert state_equal(a["model"], b["model"]) and torch.equal(a["rng"]["torch"],
@@ -134,8 +135,9 @@ def test_off_never_touches_the_batch(tiny_dataset, tmp_path, monkeypatch):
 
 
 def test_on_changes_training_and_is_reproducible(tiny_dataset, tmp_path):
-    off = train(quick_config(), tiny_dataset, tmp_path / "off")
-    on = [train(quick_config(augment_shift=4), tiny_dataset, tmp_path / f"on{i}")
+    # one epoch of two steps: the first step's loss already reads the shifted frames
+    off = train(quick_config(epochs=1), tiny_dataset, tmp_path / "off")
+    on = [train(quick_config(epochs=1, augment_shift=4), tiny_dataset, tmp_path / f"on{i}")
           for i in range(2)]
     assert _metrics(on[0]) == _metrics(on[1])
     assert _metrics(on[0]) != _metrics(off)
@@ -172,7 +174,7 @@ def test_mid_epoch_resume_with_augmentation_is_exact(tiny_dataset, tmp_path):
 
 def test_sequence_method_trains_with_augmentation(tiny_dataset, tmp_path):
     def planet(name: str, **train_fields: object):
-        cfg = quick_config("planet", **train_fields)
+        cfg = quick_config("planet", epochs=1, **train_fields)
         cfg.model.sequence_length = 3  # the tiny trajectories have 5 actions
         return train(cfg, tiny_dataset, tmp_path / name)
 
