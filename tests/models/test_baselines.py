@@ -17,9 +17,9 @@ import pytest
 import torch
 
 from ropelab.data.datasets import TransitionDataset, dataset_for
-from ropelab.models.conv import GRID_GAP_PX, image_grid
 from ropelab.models.registry import build_method
 from ropelab.utils.device import autocast, resolve_precision
+from ropelab.utils.images import GRID_GAP_PX, image_grid
 
 BASELINES = ("visual_forward", "autoencoder", "planet")
 # Adam steps on the fixed batch: by 10 the loss of visual_forward and autoencoder is below

@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 
 from ropelab.eval.tables import goal_label
 from ropelab.sim.draw import save_figure
+from ropelab.utils.images import GRID_GAP_PX, image_grid
 
 FIGURE5_STEPS = (0, 4, 8, 12, 16, 20)  # paper Figure 5: a frame every 4 actions
 
@@ -74,23 +75,18 @@ def figure5_grid(rows: Mapping[str, np.ndarray], path: Path,
     # One image of all the frames and one axes over it (a figure of an axes per frame took
     # about a second to draw); a step beyond a row's frames is left white.
     columns = [f"action {step}" for step in steps] + ["goal"] * (goal_image is not None)
-    first = next(iter(rows.values()))
-    size, gap = first.shape[1], 3
-    canvas = np.full((len(rows) * (size + gap) - gap, len(columns) * (size + gap) - gap, 3),
-                     255, dtype=np.uint8)
-    for r, frames in enumerate(rows.values()):
-        tiles = [frames[step] if step < len(frames) else None for step in steps]
-        for c, tile in enumerate(tiles + [goal_image] * (goal_image is not None)):
-            if tile is not None:
-                y, x = r * (size + gap), c * (size + gap)
-                canvas[y:y + size, x:x + size] = tile
+    size = next(iter(rows.values())).shape[1]
+    blank = np.full((size, size, 3), 255, dtype=np.uint8)
+    canvas = image_grid([np.stack([frames[s] if s < len(frames) else blank for s in steps]
+                                  + [goal_image] * (goal_image is not None))
+                         for frames in rows.values()])
+    centre = [GRID_GAP_PX + (size + GRID_GAP_PX) * k + size / 2 - 0.5
+              for k in range(max(len(columns), len(rows)))]
     fig = Figure(figsize=(1.3 * len(columns), 1.35 * len(rows)))
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
     ax.imshow(canvas, interpolation="nearest")
-    ax.set_xticks([(size + gap) * c + size / 2 - 0.5 for c in range(len(columns))], columns,
-                  fontsize=8)
-    ax.set_yticks([(size + gap) * r + size / 2 - 0.5 for r in range(len(rows))], list(rows),
-                  fontsize=8)
+    ax.set_xticks(centre[:len(columns)], columns, fontsize=8)
+    ax.set_yticks(centre[:len(rows)], list(rows), fontsize=8)
     ax.tick_params(length=0, top=True, labeltop=True, bottom=False, labelbottom=False)
     for spine in ax.spines.values():
         spine.set_visible(False)

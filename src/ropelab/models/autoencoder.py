@@ -48,13 +48,13 @@ from ropelab.models.base import WorldModel, obs_to_float
 from ropelab.models.conv import (
     FIGURE_COLUMNS,
     LatentDecoder,
-    image_grid,
     signed_to_uint8,
 )
 from ropelab.models.dynamics import build_dynamics
 from ropelab.models.encoders import build_encoder
 from ropelab.models.losses import pixel_sq_error
 from ropelab.task import ACTION_DIM
+from ropelab.utils.images import image_grid
 
 
 class Autoencoder(WorldModel):

@@ -30,7 +30,6 @@ from ropelab.models.base import obs_to_float
 from ropelab.models.encoders import LEAKY_SLOPE
 from ropelab.task import ACTION_DIM
 
-GRID_GAP_PX = 2  # white border between figure tiles
 FIGURE_COLUMNS = 8  # samples (or frames) per row of a method's training figure
 
 
@@ -43,29 +42,6 @@ def signed_to_uint8(x: Tensor) -> np.ndarray:
     """(B, 3, H, W) float in [-1, 1] -> (B, H, W, 3) uint8 numpy (clamped), for figures."""
     x = x.detach().float().clamp(-1.0, 1.0).add(1.0).mul(127.5).round()
     return x.to(torch.uint8).permute(0, 2, 3, 1).cpu().numpy()
-
-
-def image_grid(rows: list[np.ndarray]) -> np.ndarray:
-    """Stack rows of uint8 (N, H, W, 3) images into one uint8 (H', W', 3) grid.
-
-    Rows may hold different numbers of images (short rows are padded with black); tiles are
-    separated by a white gap so neighbouring frames stay distinguishable.
-    """
-    if not rows:
-        raise ValueError("image_grid needs at least one row")
-    shapes = {r.shape[1:] for r in rows}
-    if len(shapes) != 1 or any(r.dtype != np.uint8 or r.ndim != 4 for r in rows):
-        raise ValueError(f"rows must be uint8 (N, H, W, 3) of one size, got {shapes}")
-    (h, w, c), n = shapes.pop(), max(len(r) for r in rows)
-    g = GRID_GAP_PX
-    grid = np.full((len(rows) * (h + g) + g, n * (w + g) + g, c), 255, dtype=np.uint8)
-    for i, row in enumerate(rows):
-        top = g + i * (h + g)
-        for j in range(n):
-            left = g + j * (w + g)
-            tile = row[j] if j < len(row) else np.zeros((h, w, c), np.uint8)
-            grid[top : top + h, left : left + w] = tile
-    return grid
 
 
 def _act() -> nn.Module:

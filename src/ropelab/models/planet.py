@@ -62,12 +62,12 @@ from ropelab.models.conv import (
     FIGURE_COLUMNS,
     PlanetDecoder,
     PlanetEncoder,
-    image_grid,
     obs_to_signed,
     signed_to_uint8,
 )
 from ropelab.models.losses import pixel_sq_error
 from ropelab.task import ACTION_DIM
+from ropelab.utils.images import image_grid
 
 
 def _gaussian(params: Tensor, min_std: float) -> tuple[Tensor, Tensor]:

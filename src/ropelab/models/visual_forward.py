@@ -36,12 +36,12 @@ from ropelab.models.base import WorldModel
 from ropelab.models.conv import (
     FIGURE_COLUMNS,
     PixelForwardNet,
-    image_grid,
     obs_to_signed,
     signed_to_uint8,
 )
 from ropelab.models.losses import pixel_sq_error
 from ropelab.task import ACTION_DIM, IMAGE_COSTS
+from ropelab.utils.images import image_grid
 
 
 class VisualForward(WorldModel):
