@@ -25,16 +25,18 @@ def _run(*args: str) -> subprocess.CompletedProcess:
 
 def test_tiny_cpu_run_reports_every_number_and_an_exact_resume(tmp_path):
     out = tmp_path / "gpu_check.json"
-    done = _run("--device", "cpu", "--steps", "2", "--windows", "2", "--warmup", "1",
-                "--batch", "8", "--resume-steps", "2", "--out", str(out))
+    # the smallest run that takes every path: two windows (the median), a warm-up, one step
+    # before and one after the resume's checkpoint
+    done = _run("--device", "cpu", "--steps", "1", "--windows", "2", "--warmup", "1",
+                "--batch", "4", "--resume-steps", "1", "--out", str(out))
     assert done.returncode == 0, done.stdout + done.stderr
     report = json.loads(out.read_text())
-    assert report["batch"] == 8 and "synthetic" in report["data"]["throughput"]
+    assert report["batch"] == 4 and "synthetic" in report["data"]["throughput"]
     assert "collected" in report["data"]["resume"]
     assert list(report["throughput"]) == list(METHODS)
     for method, r in report["throughput"].items():
         assert r["transitions_per_s"] > 0 and math.isfinite(r["transitions_per_s"]), method
-        assert r["transitions_per_step"] == (10 if method == "planet" else 8)  # batch_rows
+        assert r["transitions_per_step"] == (10 if method == "planet" else 4)  # batch_rows
         # the projections are the rate's, to rounding
         assert r["epoch_s"] == pytest.approx(200_000 / r["transitions_per_s"], rel=1e-9)
         assert r["projected_30_epochs_s"] == pytest.approx(30 * r["epoch_s"], rel=1e-9)
@@ -43,8 +45,8 @@ def test_tiny_cpu_run_reports_every_number_and_an_exact_resume(tmp_path):
     assert goal["method"] == "ours" and goal["passed"] == (goal["epoch_s"] <= 20.0)
     resume = report["resume"]
     assert resume["passed"] and resume["bit_equal"] and resume["repeat_bit_equal"]
-    assert (resume["steps_before"], resume["steps_after"], resume["steps_straight"]) == (2, 2, 4)
-    assert "resume: 2 steps, checkpoint, resume 2 more" in done.stdout
+    assert (resume["steps_before"], resume["steps_after"], resume["steps_straight"]) == (1, 1, 2)
+    assert "resume: 1 steps, checkpoint, resume 1 more" in done.stdout
     assert "goal: <= 20 s per 200,000-transition epoch" in done.stdout
 
 

@@ -56,10 +56,11 @@ def plugin(tmp_path_factory) -> dict:
     path = os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")]))
     env = {**os.environ, "PYTHONPATH": path}
     study = root / "study"
-    variant = f'study.variants={{"cfm {OPTIMIZER}": [model.method=cfm, plan.horizon=2, ' \
+    # the plugin method is the study's only trained method: the extras' optimizer plans with it
+    variant = f'study.variants={{"{NAME} {OPTIMIZER}": [model.method={NAME}, plan.horizon=2, ' \
               f'plan.optimizer={OPTIMIZER}]}}'
     r = _ropelab(env, "reproduce", "--profile", "smoke", "--out", str(study), *SMOKE,
-                 "--set", f"study.methods=[cfm,{NAME}]",
+                 "--set", f"study.methods=[{NAME}]",
                  "--set", f"study.controllers=[noop,{CONTROLLER}]",
                  "--set", f"eval.goals=[90,{GOAL},random]", "--set", variant)
     assert r.returncode == 0, r.stderr[-4000:]
@@ -121,9 +122,9 @@ def test_the_goal_controller_and_optimizer_of_another_package_run_in_the_study(p
     md = (plugin["study"] / "report.md").read_text()
     table1 = md.split("## Table 1", 1)[1].split("\n## ", 1)[0]
     assert f"| random | {GOAL} |" in table1.splitlines()[2]  # a column of its own, last
-    assert f"| {CONTROLLER} |" in table1 and f"| cfm {OPTIMIZER} |" in table1
+    assert f"| {CONTROLLER} |" in table1 and f"| {NAME} {OPTIMIZER} |" in table1
     stages = json.loads((plugin["study"] / "stages.json").read_text())
-    assert {f"eval/{CONTROLLER}/nodr", f"eval/cfm {OPTIMIZER}/nodr"} <= set(stages)
+    assert {f"eval/{CONTROLLER}/nodr", f"eval/{NAME} {OPTIMIZER}/nodr"} <= set(stages)
     result = next((plugin["study"] / "results" / "nodr").glob(f"{CONTROLLER}-*/results.json"))
     goals = {e["goal"] for e in json.loads(result.read_text())["episodes"]}
     assert goals == {"90", GOAL, "random"}

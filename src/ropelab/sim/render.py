@@ -8,6 +8,7 @@ part of collection (docs/benchmarks.md, "Collection", "Figures behind code comme
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import time
@@ -44,12 +45,27 @@ def _gl_context_class() -> type:
     return GLContext
 
 
+@functools.cache
+def _shared_gl_context(pid: int):  # noqa: ARG001 (the cache key)
+    """This process's one GL context, which every renderer draws in.
+
+    Why one: on a software GL (Mesa's llvmpipe) a context's first `MjrContext` is a hundred
+    times slower than the later ones, and a world makes a renderer per episode
+    (docs/benchmarks.md, "Figures behind code comments"). Each renderer draws into its own
+    offscreen framebuffer of its own size, so the context's nominal size does not matter.
+    Keyed by `pid` so that a forked child never draws in its parent's context (ropelab starts
+    its workers with "spawn" anyway).
+    """
+    return _gl_context_class()(64, 64)
+
+
 class SceneRenderer:
     """One square offscreen renderer of the camera "top" at one size, fast settings applied.
 
-    A thin version of `mujoco.Renderer` that owns its GL context (see `_gl_context_class`) and
-    a small scene buffer. The offscreen buffer is sized to the request (MuJoCo sizes it from
-    the model's `vis.global_.offwidth/offheight` at context creation), so any figure size works.
+    A thin version of `mujoco.Renderer` that draws in the process's shared GL context (see
+    `_shared_gl_context`, `_gl_context_class`) and owns its MjrContext and a small scene
+    buffer. The offscreen buffer is sized to the request (MuJoCo sizes it from the model's
+    `vis.global_.offwidth/offheight` at context creation), so any figure size works.
     """
 
     def __init__(self, model: mujoco.MjModel, size: int, shadows: bool = False) -> None:
@@ -57,7 +73,7 @@ class SceneRenderer:
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), size)
         self.size = size
         self._model = model
-        self._gl = _gl_context_class()(size, size)
+        self._gl = _shared_gl_context(os.getpid())
         self._gl.make_current()
         # The shadow map is sized when the context is made; only a shadow renderer gets one.
         shadow_px = int(model.vis.quality.shadowsize)
@@ -83,6 +99,7 @@ class SceneRenderer:
         self._gl.make_current()
         mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera,
                                mujoco.mjtCatBit.mjCAT_ALL, self._scene)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)  # its own
         mujoco.mjr_render(self._rect, self._scene, self._context)
         mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
         return self._pixels[::-1].copy()  # OpenGL's row 0 is the bottom
@@ -99,6 +116,7 @@ class SceneRenderer:
                 self._segment.flags[flag] = 1
         mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera,
                                mujoco.mjtCatBit.mjCAT_ALL, self._segment)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         mujoco.mjr_render(self._rect, self._segment, self._context)
         pixels = np.empty((self.size, self.size, 3), dtype=np.uint8)
         mujoco.mjr_readPixels(pixels, None, self._rect, self._context)
@@ -112,11 +130,10 @@ class SceneRenderer:
         return geom_ids[np.where(index < 0, -1, np.minimum(index, self._segment.ngeom))]
 
     def close(self) -> None:
-        """Free the GL resources (idempotent)."""
+        """Free this renderer's GL resources (idempotent); the shared context stays."""
         if self._gl is not None:
             self._gl.make_current()
             self._context.free()
-            self._gl.free()
             self._gl = None
 
 
