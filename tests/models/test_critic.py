@@ -97,7 +97,8 @@ def test_future_steps_stay_in_the_window_and_follow_the_discount():
 def test_critic_cost_scores_k_candidates_from_one_frame(tiny_dataset):
     model, batch = _model(), _windows(tiny_dataset, 2)
     frame, goal = batch["obs"][0, 0].numpy(), batch["obs"][1, 5].numpy()
-    planner = MPCPlanner(model, PlanConfig(candidates=6, critic_cost=True), torch.device("cpu"))
+    plan = PlanConfig(candidates=6, critic_cost=True, precision="fp32")
+    planner = MPCPlanner(model, plan, torch.device("cpu"))
     planner.set_goal(goal)
     actions = np.random.default_rng(0).uniform(-1, 1, (6, 4)).astype(np.float32)
     costs = planner.score(planner.encode(frame), actions)
@@ -108,7 +109,8 @@ def test_critic_cost_scores_k_candidates_from_one_frame(tiny_dataset):
         z = model.encode(torch.from_numpy(np.stack([frame, goal])))
         expected = -(critic.query(z[:1].expand(6, -1), torch.from_numpy(actions))
                      @ critic.key(z[1:]).T).squeeze(1)
-    # float32, the same products in another order
+    # float32 on every CPU (auto would be bf16 autocast on a bf16 host): the same products in
+    # another order, so 1e-5
     np.testing.assert_allclose(costs, expected.numpy(), rtol=1e-5, atol=1e-5)
     assert planner.act(frame, np.random.default_rng(1)).shape == (4,)
 
