@@ -37,8 +37,8 @@ study:
   diagnostics: true     # a table of representation diagnostics per run (~20 s each)
   seeds: [0, 1, 2]
   # Three training seeds for the paper's comparison (ours, cfm, their CEM h3 rows) and for
-  # the best variant of ours (shifts per frame); one for the rest: ~260 min of stages
-  # measured on a 2-core fp32 CPU (docs/results.md).
+  # the best variant of ours (shifts per frame); one for the rest, so that the stages fit a
+  # few hours on a 2-core fp32 CPU (the times: docs/results.md).
   single_seed_methods: ["visual_forward", "ours cem h5", "cfm cem h5", "ours shift4",
                         "cfm shift4",
                         "ours shift4 independent e20", "ours rot64", "ours rot64 projected"]

@@ -14,7 +14,7 @@
 #     learned segmenter's mask.
 # demo's budget (500 trajectories, 3 epochs, encode_once, K = 20), one training seed, so that
 # both conditions, both goal sets and the confirmation draw fit a 2-core fp32 CPU in about an
-# hour (64.3 min measured: docs/benchmarks.md). Resumable:
+# hour (the stage times: docs/benchmarks.md). Resumable:
 #   ropelab reproduce --profile perception --out study-perception --confirm
 # Three seeds for ours's run and the segmenter's (cfm and the critic keep one; ~100 min
 # estimated, not yet run to the end): add --set 'study.seeds=[0,1,2]'.

@@ -1,7 +1,7 @@
 # The whole study (all five methods, with and without DR), aimed at 90 minutes on a 2-core CPU
-# with native bf16: measured 94 min there with the oracle on all 30 episodes per goal, ~88 min
-# predicted with it on the first 15 (an fp32-only CPU takes several times longer: ~5.5 h
-# estimated on a 2-core AMD EPYC), sized so that its tables can answer the paper's questions:
+# with native bf16 (an fp32-only CPU takes several times longer; the times per machine are in
+# docs/benchmarks.md, and `ropelab doctor` estimates yours), sized so that its tables can answer
+# the paper's questions:
 # three training seeds for the two contrastive methods (Table 3 is ours vs cfm), 30 paired
 # episodes per goal. How the sizes were chosen: docs/results.md ("Profiles").
 models:                 # beyond the paper, chosen on validation episodes (docs/results.md,
