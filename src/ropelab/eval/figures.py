@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 
 from ropelab.eval.tables import goal_label
 from ropelab.sim.draw import save_figure
-from ropelab.utils.images import GRID_GAP_PX, image_grid
+from ropelab.utils.images import image_grid, tile_centres
 
 FIGURE5_STEPS = (0, 4, 8, 12, 16, 20)  # paper Figure 5: a frame every 4 actions
 
@@ -80,13 +80,11 @@ def figure5_grid(rows: Mapping[str, np.ndarray], path: Path,
     canvas = image_grid([np.stack([frames[s] if s < len(frames) else blank for s in steps]
                                   + [goal_image] * (goal_image is not None))
                          for frames in rows.values()])
-    centre = [GRID_GAP_PX + (size + GRID_GAP_PX) * k + size / 2 - 0.5
-              for k in range(max(len(columns), len(rows)))]
     fig = Figure(figsize=(1.3 * len(columns), 1.35 * len(rows)))
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
     ax.imshow(canvas, interpolation="nearest")
-    ax.set_xticks(centre[:len(columns)], columns, fontsize=8)
-    ax.set_yticks(centre[:len(rows)], list(rows), fontsize=8)
+    ax.set_xticks(tile_centres(len(columns), size), columns, fontsize=8)
+    ax.set_yticks(tile_centres(len(rows), size), list(rows), fontsize=8)
     ax.tick_params(length=0, top=True, labeltop=True, bottom=False, labelbottom=False)
     for spine in ax.spines.values():
         spine.set_visible(False)

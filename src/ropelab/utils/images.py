@@ -29,3 +29,9 @@ def image_grid(rows: list[np.ndarray]) -> np.ndarray:
             tile = row[j] if j < len(row) else np.zeros((h, w, c), np.uint8)
             grid[top : top + h, left : left + w] = tile
     return grid
+
+
+def tile_centres(count: int, size: int) -> list[float]:
+    """Pixel centres of the first `count` tiles of `size` px along one axis of an
+    `image_grid`, for the tick labels of a figure drawn over it."""
+    return [GRID_GAP_PX + (size + GRID_GAP_PX) * k + size / 2 - 0.5 for k in range(count)]
